@@ -31,8 +31,12 @@ CMD_DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED  # 178
 
 MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION  # 0
 
+# DO_CHANGE_SPEED param1: the speed type (MAVLink common.xml, MAV_CMD_DO_CHANGE_SPEED)
+SPEED_TYPE_AIRSPEED = 0
+SPEED_TYPE_GROUNDSPEED = 1
+
 # The deprecated *_INT global frames and their plain twins: what this project writes,
-# and what ArduPilot stores and reads back (captures: frame 6 -> 3).
+# and what ArduPilot stores and reads back (docs/calibration.md: frame 6 reads back as 3).
 PLAIN_FRAME_TWIN = {
     FRAME_GLOBAL_INT: FRAME_GLOBAL,
     FRAME_GLOBAL_RELATIVE_ALT_INT: FRAME_GLOBAL_RELATIVE_ALT,
