@@ -22,6 +22,7 @@ from api.jobs import JobFunction, PlanJob, run_plan_job
 from api.metrics import HTTPMetricsMiddleware, Metrics
 from api.pool import ExecutorFactory, PlanPool, ReporterFactory, process_pool_factory
 from api.routes import ROUTERS
+from api.schemas import Problem
 from api.settings import Settings, get_settings
 from api.store import JobStore
 from gcs_planner.scenario import describe_validation_error
@@ -150,6 +151,16 @@ async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
                         status_code=500)
 
 
+# What any route may answer besides its own codes (a route's own entry wins): invalid
+# input is a Problem, never FastAPI's default validation body; 503 when the store
+# cannot take a write (disk full, read-only file).
+COMMON_RESPONSES: dict[int | str, dict[str, Any]] = {
+    422: {"model": Problem, "description": "Invalid input: one `field.path: reason` line each"},
+    503: {"model": Problem, "description": "The store cannot be written (disk full, read-only)"
+                                           " or the service is shutting down; see Retry-After"},
+}
+
+
 def create_app(
     settings: Settings | None = None,
     *,
@@ -196,7 +207,7 @@ def create_app(
                   lifespan=lifespan)
     app.state.settings = settings
     for router in ROUTERS:
-        app.include_router(router)
+        app.include_router(router, responses=COMMON_RESPONSES)
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(Exception, _unexpected)

@@ -105,10 +105,29 @@ _ERRORS = {
 }
 
 
+def _job_link(operation_id: str, description: str) -> dict[str, Any]:
+    return {"operationId": operation_id, "parameters": {"job_id": "$response.body#/id"},
+            "description": description}
+
+
+# OpenAPI links from the accepted job to what can be done with it (clients and
+# stateful API testers follow them).
+ACCEPTED_LINKS = {
+    "GetPlan": _job_link("get_plan_plan__job_id__get", "status, progress and result"),
+    "CancelPlan": _job_link("cancel_plan_plan__job_id__delete", "cancel the job"),
+    "GetPlot": _job_link("get_plot_plan__job_id__plot_png_get", "the figure, once done"),
+    "GetPlanJson": _job_link("get_plan_json_plan__job_id__plan_json_get",
+                             "plan.json, once done"),
+    "UploadPlan": _job_link("upload_plan_plan__job_id__upload_post",
+                            "upload the missions, once done"),
+}
+
+
 @router.post(
     "", status_code=status.HTTP_202_ACCEPTED, response_model=PlanAccepted,
     summary="Plan a scenario",
     responses={
+        202: {"links": ACCEPTED_LINKS},
         400: {"model": Problem, "description": "Malformed JSON"},
         413: {"model": Problem, "description": "Body larger than GCS_PLANNER_MAX_BODY_BYTES"},
         422: {"model": Problem, "description": "Invalid scenario: one line per field"},
@@ -153,11 +172,15 @@ def _queue_full(in_flight: int, capacity: int, retry_after_s: int) -> HTTPExcept
                         f" retry in {retry_after_s} s", headers={"Retry-After": str(retry_after_s)})
 
 
+# SQLite's OFFSET is a signed 64-bit integer.
+MAX_OFFSET = 2**63 - 1
+
+
 @router.get("", response_model=PlanList, summary="List plan jobs, newest first")
 def list_plans(
     store: StoreDep,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_OFFSET)] = 0,
     status_: Annotated[JobStatus | None, Query(alias="status")] = None,
 ) -> PlanList:
     records, count = store.list_jobs(limit=limit, offset=offset, status=status_)
