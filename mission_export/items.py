@@ -34,6 +34,8 @@ MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION  # 0
 # DO_CHANGE_SPEED param1: the speed type (MAVLink common.xml, MAV_CMD_DO_CHANGE_SPEED)
 SPEED_TYPE_AIRSPEED = 0
 SPEED_TYPE_GROUNDSPEED = 1
+# A vehicle profile's speed_type (gcs_planner.vehicles) -> DO_CHANGE_SPEED param1
+SPEED_TYPE_PARAM = {"airspeed": SPEED_TYPE_AIRSPEED, "ground_speed": SPEED_TYPE_GROUNDSPEED}
 
 # The deprecated *_INT global frames and their plain twins: what this project writes,
 # and what ArduPilot stores and reads back (docs/calibration.md: frame 6 reads back as 3).

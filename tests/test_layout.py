@@ -10,9 +10,10 @@ FORBIDDEN = {
     "gcs_planner": {"api", "mission_export"},
     "mission_export": {"api"},
 }
-# gcs_planner modules mission_export may use: data types and the terrain model only.
+# gcs_planner modules mission_export may use: data types, the terrain model, and the
+# MAVLink-free vehicle profiles and timing model (one schedule for planner and export).
 MISSION_EXPORT_MAY_USE = {"gcs_planner", "gcs_planner.scenario", "gcs_planner.result",
-                          "gcs_planner.terrain"}
+                          "gcs_planner.terrain", "gcs_planner.vehicles", "gcs_planner.timing"}
 # Third-party packages the core may import (SPEC: numpy, pydantic).
 CORE_THIRD_PARTY = {"numpy", "pydantic"}
 

@@ -25,7 +25,7 @@ terrain). The plain frames, not the *_INT twins (ArduPilot normalises 6 -> 3 any
 
 Synchronisation: every UAV's route is first turned into items and read back
 (`route_from_items`); its arrival window for the scenario's speed range comes from the
-timing model (`mission_export.timing`) on that route, takeoff included. T* is the
+timing model (`gcs_planner.timing`) on that route, takeoff included. T* is the
 earliest time in the intersection of the windows; each UAV's speed solves
 arrival(v) = T* (v = L / T* when takeoff and acceptance radius are zero). Where the
 windows do not meet, T* is the latest earliest arrival and the early UAVs fly their

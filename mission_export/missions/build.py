@@ -15,6 +15,7 @@ import numpy as np
 from gcs_planner.result import Point3
 from gcs_planner.scenario import UAV, Scenario
 from gcs_planner.terrain import TerrainModel
+from gcs_planner.vehicles import VehicleProfile, profile_for
 from mission_export.geodesy import geodetic_to_local, local_to_geodetic
 from mission_export.items import (
     CMD_DO_CHANGE_SPEED,
@@ -28,6 +29,7 @@ from mission_export.items import (
     FRAME_GLOBAL_RELATIVE_ALT,
     FRAME_GLOBAL_TERRAIN_ALT,
     FRAME_MISSION,
+    SPEED_TYPE_PARAM,
     MissionItemInt,
     deg_to_e7,
 )
@@ -35,7 +37,6 @@ from mission_export.missions.model import (
     MAX_ACCEPTANCE_RADIUS_M,
     MissionBuildError,
 )
-from mission_export.vehicles import VehicleProfile, profile_for
 
 ALTITUDE_FRAMES = {
     "relative": FRAME_GLOBAL_RELATIVE_ALT,
@@ -152,7 +153,7 @@ def geometry_items(ctx: BuildContext, uav: UAV, pts: np.ndarray
         _position_item(1, CMD_NAV_TAKEOFF, FRAME_GLOBAL_RELATIVE_ALT, lat[1], lon[1], alt_to,
                        (p.takeoff_pitch_deg or 0.0, 0.0, 0.0, nan)),
         MissionItemInt(seq=2, frame=FRAME_MISSION, command=CMD_DO_CHANGE_SPEED,
-                       param1=p.speed_type, param2=0.0, param3=-1.0),
+                       param1=float(SPEED_TYPE_PARAM[p.speed_type]), param2=0.0, param3=-1.0),
     ]
     z = ctx.frame_alt(local[2:], home[2], ctx.frame)
     for k in range(2, local.shape[0]):

@@ -13,6 +13,8 @@ import numpy as np
 
 from gcs_planner.result import FlightTrack
 from gcs_planner.scenario import Scenario
+from gcs_planner.timing import FlightTimes, flight_times
+from gcs_planner.vehicles import VehicleProfile, profile_for
 from mission_export.geodesy import geodetic_to_local
 from mission_export.items import (
     CMD_DO_CHANGE_SPEED,
@@ -33,8 +35,6 @@ from mission_export.missions.model import (
     MissionBuildError,
     Route,
 )
-from mission_export.timing import FlightTimes, flight_times
-from mission_export.vehicles import VehicleProfile, profile_for
 
 # Terrain-following segments are sampled this densely in the track (SPEC: <= 100 m).
 TERRAIN_SAMPLE_M = 100.0

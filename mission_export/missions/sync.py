@@ -12,6 +12,8 @@ import numpy as np
 
 from gcs_planner.result import PlanResult, Point3
 from gcs_planner.scenario import UAV, Scenario
+from gcs_planner.timing import arrival_window, speed_for_arrival
+from gcs_planner.vehicles import VehicleProfile
 from mission_export.items import (
     MissionItemInt,
 )
@@ -32,8 +34,6 @@ from mission_export.missions.model import (
 )
 from mission_export.missions.route import polyline_length_m, route_from_items, track_from_items
 from mission_export.smoothing import SmoothingError, smooth_path
-from mission_export.timing import arrival_window, speed_for_arrival
-from mission_export.vehicles import VehicleProfile
 
 
 def build_missions(scenario: Scenario,

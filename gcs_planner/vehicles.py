@@ -18,8 +18,10 @@ from typing import Literal
 
 import numpy as np
 
-SPEED_TYPE_AIRSPEED = 0.0  # DO_CHANGE_SPEED param1
-SPEED_TYPE_GROUND_SPEED = 1.0
+# What the speed command holds: the (equivalent) airspeed, as a plane does, or the
+# ground speed, as a multirotor does (mission_export.items maps it to DO_CHANGE_SPEED's
+# speed type).
+SpeedType = Literal["airspeed", "ground_speed"]
 
 
 @dataclass(frozen=True)
@@ -37,7 +39,7 @@ class VehicleProfile:
     """Per vehicle type: takeoff, speed command and arrival behaviour.
 
     vehicle_type: "fixed_wing" (climbs out along its heading) or "multirotor" (vertical).
-    speed_type: DO_CHANGE_SPEED param1 (0 airspeed, 1 ground speed).
+    speed_type: what the speed command holds, "airspeed" or "ground_speed".
     takeoff_pitch_deg: NAV_TAKEOFF param1 (planes only; None for multirotors).
     takeoff_table: measured takeoffs, by increasing altitude; interpolated linearly and
         extrapolated beyond the last sample with the last slope. For a vertical takeoff
@@ -62,7 +64,7 @@ class VehicleProfile:
     """
 
     vehicle_type: Literal["fixed_wing", "multirotor"]
-    speed_type: float
+    speed_type: SpeedType
     takeoff_pitch_deg: float | None
     takeoff_table: tuple[TakeoffSample, ...]
     takeoff_alt_range_m: tuple[float, float]
@@ -99,7 +101,7 @@ class VehicleProfile:
 # ArduPlane SITL, no wind (issue 3): takeoff at full throttle to 50 / 100 / 150 m.
 FIXED_WING = VehicleProfile(
     vehicle_type="fixed_wing",
-    speed_type=SPEED_TYPE_AIRSPEED,
+    speed_type="airspeed",
     takeoff_pitch_deg=15.0,  # ArduPlane's usual minimum takeoff pitch (QGC's default too)
     takeoff_table=(
         TakeoffSample(alt_m=50.0, time_s=15.7, distance_m=346.0),
@@ -124,7 +126,7 @@ FIXED_WING = VehicleProfile(
 
 MULTIROTOR = VehicleProfile(
     vehicle_type="multirotor",
-    speed_type=SPEED_TYPE_GROUND_SPEED,
+    speed_type="ground_speed",
     takeoff_pitch_deg=None,
     takeoff_table=(),
     takeoff_alt_range_m=(10.0, 300.0),

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from mission_export.timing import arrival_window, flight_times, speed_for_arrival
-from mission_export.vehicles import FIXED_WING, MULTIROTOR, profile_for
+from gcs_planner.timing import arrival_window, flight_times, speed_for_arrival
+from gcs_planner.vehicles import FIXED_WING, MULTIROTOR, profile_for
 
 ROUTE = np.array([[0, 0, 0], [0.346, 0, 50], [5, 0, 50], [5, 5, 150], [10, 5, 150.0]])
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission_export.vehicles import VehicleProfile
+from gcs_planner.vehicles import VehicleProfile
 
 
 @dataclass(frozen=True)
