@@ -38,6 +38,8 @@ from mission_export.upload.compare import (
     compare_missions,
     mission_for_vehicle,
     sends_home_item,
+    unstored_differences,
+    unstored_params,
     validate_mission,
 )
 from mission_export.upload.entry import upload_mission, upload_missions
@@ -80,6 +82,6 @@ __all__ = [
     "MissionUploadError", "NoHeartbeatError", "ReadbackMismatchError", "SpeedLimitError",
     "SpeedLimitRule", "UploadOptions", "UploadResult", "UploadTransfer", "VehicleSession",
     "command_has_location", "compare_missions", "mission_for_vehicle", "sends_home_item",
-    "speed_commands", "speed_limit_rule", "upload_mission", "upload_missions",
-    "validate_mission",
+    "speed_commands", "speed_limit_rule", "unstored_differences", "unstored_params",
+    "upload_mission", "upload_missions", "validate_mission",
 ]

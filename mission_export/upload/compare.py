@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -86,14 +86,45 @@ def command_has_location(command: int) -> bool:
     return True if entry is None else bool(getattr(entry, "has_location", True))
 
 
+# ArduPilot's AP_Mission keeps NAV_WAYPOINT's acceptance and pass-by radius (param2,
+# param3) only in ArduPlane builds; every other vehicle (ArduCopter, Rover, Sub) reads
+# them back as 0 and uses its WP_RADIUS_M parameter instead.
+ARDUPILOT_NON_PLANE_UNSTORED = {CMD_NAV_WAYPOINT: frozenset({2, 3})}
+
+
+def unstored_params(identity: VehicleIdentity) -> dict[int, frozenset[int]]:
+    """command -> param indices (1-4) this autopilot accepts but does not keep."""
+    from mission_export.upload.speed_limits import PLANE_TYPES
+
+    if identity.autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA and \
+            identity.mav_type not in PLANE_TYPES:
+        return dict(ARDUPILOT_NON_PLANE_UNSTORED)
+    return {}
+
+
+def unstored_differences(sent: Sequence[MissionItemInt], read: Sequence[MissionItemInt],
+                         unstored: Mapping[int, Collection[int]]) -> list[str]:
+    """The values of `unstored` params that did not survive (for a warning)."""
+    lost = []
+    for a, b in zip(sent, read, strict=False):
+        for index in sorted(unstored.get(a.command, ())):
+            pa, pb = a.params[index - 1], b.params[index - 1]
+            if a.command == b.command and not _same_param(pa, pb):
+                lost.append(f"seq {a.seq} param{index} {pa:g} -> {pb:g}")
+    return lost
+
+
 def compare_missions(sent: Sequence[MissionItemInt], read: Sequence[MissionItemInt], *,
-                     skip_home: bool, alt_tol_m: float = 0.011) -> list[str]:
+                     skip_home: bool, alt_tol_m: float = 0.011,
+                     unstored: Mapping[int, Collection[int]] | None = None) -> list[str]:
     """Differences between the items sent and the items read back, normalised
     as ArduPilot stores them: *_INT frames as their plain twins; for commands
     without a location (DO_CHANGE_SPEED, ...) frame and x/y/z are not stored;
     item 0 reads back as the autopilot's own home when `skip_home`; a NaN param
     (MAVLink: "not set, use the default") matches whatever the autopilot reports.
-    Altitudes are stored in cm by ArduPilot: `alt_tol_m` covers the rounding."""
+    Altitudes are stored in cm by ArduPilot: `alt_tol_m` covers the rounding.
+    unstored: command -> param indices the autopilot does not keep (`unstored_params`),
+    not compared."""
     differences: list[str] = []
     if len(sent) != len(read):
         differences.append(f"count: sent {len(sent)} items, read back {len(read)}")
@@ -109,8 +140,9 @@ def compare_missions(sent: Sequence[MissionItemInt], read: Sequence[MissionItemI
         if a.autocontinue != b.autocontinue:
             differences.append(f"{where}: autocontinue sent {a.autocontinue}, "
                                f"read back {b.autocontinue}")
+        skip = (unstored or {}).get(a.command, ())
         for index, (pa, pb) in enumerate(zip(a.params, b.params, strict=True), start=1):
-            if not _same_param(pa, pb):
+            if index not in skip and not _same_param(pa, pb):
                 differences.append(f"{where}: param{index} sent {pa}, read back {pb}")
         if not command_has_location(a.command):
             continue

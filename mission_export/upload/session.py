@@ -23,6 +23,8 @@ from mission_export.upload.compare import (
     item_from_message,
     mission_for_vehicle,
     sends_home_item,
+    unstored_differences,
+    unstored_params,
     validate_mission,
 )
 from mission_export.upload.errors import (
@@ -220,7 +222,8 @@ class VehicleSession:
             # Only the final ack is missing (lost on the way?): the read-back decides.
             if not (error.ack_missing and self.options.verify):
                 raise
-            if compare_missions(mission, self.read_mission(), skip_home=skip_home):
+            if compare_missions(mission, self.read_mission(), skip_home=skip_home,
+                                unstored=unstored_params(self.identity)):
                 raise
             self.warnings.append("no MISSION_ACK after the last item, but the read-back "
                                  "shows the whole mission stored")
@@ -228,8 +231,15 @@ class VehicleSession:
         self.items_sent = len(mission)
         if not self.options.verify:
             return len(mission), False
-        differences = compare_missions(mission, self.read_mission(), skip_home=skip_home)
+        unstored = unstored_params(self.identity)
+        read = self.read_mission()
+        differences = compare_missions(mission, read, skip_home=skip_home, unstored=unstored)
         if differences:
             raise ReadbackMismatchError(self.vehicle, differences)
+        lost = unstored_differences(mission, read, unstored)
+        if lost:
+            self.warnings.append(
+                f"not stored by {self.identity.autopilot_name} {self.identity.type_name} "
+                f"(it uses its own WP_RADIUS_M): NAV_WAYPOINT radius {', '.join(lost)}")
         return len(mission), True
 

@@ -45,7 +45,8 @@ class SpeedLimitRule:
     """Parameters bounding DO_CHANGE_SPEED on one kind of vehicle.
 
     candidates: (min name | None, max name) pairs, tried in order (renamed
-    parameters across firmware versions); scale: parameter unit -> m/s;
+    parameters across firmware versions); scale: parameter unit -> m/s, unless
+    `scales` names another for a parameter (a rename that also changed the unit);
     speed_types: the DO_CHANGE_SPEED types checked; enforced: False when the
     autopilot flies the command anyway and the check only warns.
     """
@@ -53,8 +54,12 @@ class SpeedLimitRule:
     label: str
     candidates: tuple[tuple[str | None, str], ...]
     scale: float = 1.0
+    scales: tuple[tuple[str, float], ...] = ()
     speed_types: frozenset[int] = frozenset({SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED})
     enforced: bool = True
+
+    def scale_of(self, name: str) -> float:
+        return dict(self.scales).get(name, self.scale)
 
 
 # ArduPlane ignores DO_CHANGE_SPEED airspeeds outside AIRSPEED_MIN..AIRSPEED_MAX
@@ -62,10 +67,10 @@ class SpeedLimitRule:
 # limits: in still air it is the airspeed the aircraft must fly.
 ARDUPLANE_RULE = SpeedLimitRule("ArduPlane", (("AIRSPEED_MIN", "AIRSPEED_MAX"),
                                               ("ARSPD_FBW_MIN", "ARSPD_FBW_MAX")))
-# ArduCopter: DO_CHANGE_SPEED overrides WPNAV_SPEED (cm/s), which is only the
-# default; it is read to warn about speeds above it, never to refuse.
-ARDUCOPTER_RULE = SpeedLimitRule("ArduCopter", ((None, "WPNAV_SPEED"),), scale=0.01,
-                                 enforced=False)
+# ArduCopter: DO_CHANGE_SPEED overrides WP_SPD (m/s; WPNAV_SPEED in cm/s before 4.7),
+# which is only the default; it is read to warn about speeds above it, never to refuse.
+ARDUCOPTER_RULE = SpeedLimitRule("ArduCopter", ((None, "WP_SPD"), (None, "WPNAV_SPEED")),
+                                 scale=1.0, scales=(("WPNAV_SPEED", 0.01),), enforced=False)
 PX4_FIXED_WING_RULE = SpeedLimitRule("PX4 fixed-wing", (("FW_AIRSPD_MIN", "FW_AIRSPD_MAX"),))
 PX4_MULTICOPTER_RULE = SpeedLimitRule("PX4 multicopter", ((None, "MPC_XY_VEL_MAX"),))
 
@@ -120,8 +125,8 @@ def check_speed_limits(link: MavlinkLink, vehicle: str, options: UploadOptions,
                         f"DO_CHANGE_SPEED {listed}")
         return
     low, high = limits
-    min_mps = low.value * rule.scale if low else None
-    max_mps = high.value * rule.scale
+    min_mps = low.value * rule.scale_of(low.name) if low else None
+    max_mps = high.value * rule.scale_of(high.name)
     outside = tuple(speed for _seq, speed in checked if speed > max_mps + 1e-6
                     or (min_mps is not None and speed < min_mps - 1e-6))
     if not outside:
@@ -169,12 +174,12 @@ def _widen_limits(link: MavlinkLink, vehicle: str, options: UploadOptions,
                   speeds: Sequence[float], warnings: list[str]) -> None:
     """PARAM_SET the limits outwards to contain `speeds`, each confirmed."""
     wanted: list[tuple[ParamValue, float, bool]] = []  # (param, new value in m/s, is max)
-    if max(speeds) > high.value * rule.scale:
+    if max(speeds) > high.value * rule.scale_of(high.name):
         wanted.append((high, max(speeds), True))
-    if low is not None and min(speeds) < low.value * rule.scale:
+    if low is not None and min(speeds) < low.value * rule.scale_of(low.name):
         wanted.append((low, min(speeds), False))
     for param, speed_mps, is_max in wanted:
-        value = speed_mps / rule.scale
+        value = speed_mps / rule.scale_of(param.name)
         if param.is_integer:  # round outwards so the limit still contains the speed
             value = float(math.ceil(value - 1e-9) if is_max else math.floor(value + 1e-9))
         confirmed = set_param(link, param.name, value, param.param_type,
@@ -187,8 +192,9 @@ def _widen_limits(link: MavlinkLink, vehicle: str, options: UploadOptions,
             raise SpeedLimitError(
                 vehicle,
                 f"PARAM_SET {param.name} = {value:g} not confirmed (vehicle answered {answer})",
-                speeds_mps=tuple(speeds), min_mps=low.value * rule.scale if low else None,
-                max_mps=high.value * rule.scale, min_param=low.name if low else None,
+                speeds_mps=tuple(speeds),
+                min_mps=low.value * rule.scale_of(low.name) if low else None,
+                max_mps=high.value * rule.scale_of(high.name), min_param=low.name if low else None,
                 max_param=high.name, code="PARAM_SET_FAILED")
         warnings.append(f"set {param.name} {param.value:g} -> {confirmed.value:g} "
                         f"for DO_CHANGE_SPEED {speed_mps:g} m/s")

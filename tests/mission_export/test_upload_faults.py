@@ -307,3 +307,13 @@ def test_copter_speed_above_wpnav_speed_only_warns():
         result = upload_mission(vehicle.connection, items, options=FAST)
         assert result.ok, result.error
         assert any("WPNAV_SPEED = 10 m/s" in w for w in result.warnings)
+
+
+def test_copter_speed_above_wp_spd_only_warns():
+    # ArduCopter 4.7+ renamed WPNAV_SPEED (cm/s) to WP_SPD (m/s)
+    items = sample_mission(6, speed_mps=12.0)
+    config = plane(mav_type=QUADROTOR, params={"WP_SPD": (10.0, REAL32)})
+    with FakeVehicle(config) as vehicle:
+        result = upload_mission(vehicle.connection, items, options=FAST)
+        assert result.ok, result.error
+        assert any("WP_SPD = 10 m/s" in w for w in result.warnings), result.warnings

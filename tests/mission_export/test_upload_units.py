@@ -23,6 +23,8 @@ from mission_export.upload import (
     sends_home_item,
     speed_commands,
     speed_limit_rule,
+    unstored_differences,
+    unstored_params,
     upload_mission,
     validate_mission,
 )
@@ -197,3 +199,24 @@ def test_heartbeats_of_ground_stations_and_cameras_are_not_the_vehicle():
             assert found.autopilot_name == "ardupilotmega" and found.type_name == "fixed_wing"
     finally:
         peer.close()
+
+
+def test_arducopter_does_not_keep_the_waypoint_radius():
+    # AP_Mission keeps NAV_WAYPOINT param2/param3 only in ArduPlane: ArduCopter SITL reads
+    # an acceptance radius of 2 m back as 0 (it flies WP_RADIUS_M instead).
+    items = sample_mission(6)
+    items[4] = replace(items[4], param2=2.0)
+    read = as_ardupilot_reads_back(items)
+    read[4] = replace(read[4], param2=0.0)
+    copter = identity(mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink2.MAV_TYPE_QUADROTOR)
+    plane = identity(mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink2.MAV_TYPE_FIXED_WING)
+    px4 = identity(mavlink2.MAV_AUTOPILOT_PX4, mavlink2.MAV_TYPE_QUADROTOR)
+    assert compare_missions(items, read, skip_home=True, unstored=unstored_params(copter)) == []
+    assert unstored_differences(items, read, unstored_params(copter)) == [
+        "seq 4 param2 2 -> 0"]
+    for other in (plane, px4):  # they keep it: a lost radius is a difference
+        assert compare_missions(items, read, skip_home=True, unstored=unstored_params(other)) \
+            == ["seq 4: param2 sent 2.0, read back 0.0"]
+    read[3] = replace(read[3], param1=5.0)  # other params of the command are still compared
+    assert compare_missions(items, read, skip_home=True, unstored=unstored_params(copter)) == [
+        "seq 3: param1 sent 0.0, read back 5.0"]
