@@ -274,6 +274,21 @@ class FlightLog:
         return t_s - self.started_s
 
 
+def wait_tcp_port(host: str, port: int, wall_s: float, *, label: str) -> None:
+    """Until something accepts on host:port (SITL listens a moment after it starts);
+    the probe connection is closed at once."""
+    deadline = time.monotonic() + wall_s
+    while True:
+        try:
+            with socket.create_connection((host, port), timeout=1.0):
+                return
+        except OSError as exc:
+            if time.monotonic() > deadline:
+                raise SitlError(f"{label}: nothing listens on {host}:{port} after "
+                                f"{wall_s:.0f} s: {exc}") from exc
+            time.sleep(0.1)
+
+
 class MavLink:
     """A ground-station MAVLink connection to one SITL vehicle, pumped by its caller.
 
@@ -285,19 +300,15 @@ class MavLink:
                  source_system: int = 255, source_component: int = 190) -> None:
         self.label = label
         self.connection = connection
-        deadline = time.monotonic() + connect_timeout_s
-        last: Exception | None = None
-        while True:  # SITL opens its TCP port a moment after the process starts
-            try:
-                self.mav = mavutil.mavlink_connection(
-                    connection, source_system=source_system,
-                    source_component=source_component, autoreconnect=False)
-                break
-            except OSError as exc:
-                last = exc
-                if time.monotonic() > deadline:
-                    raise SitlError(f"{label}: cannot connect to {connection}: {last}") from exc
-                time.sleep(0.2)
+        if connection.startswith("tcp:"):
+            host, _, port = connection[4:].rpartition(":")
+            wait_tcp_port(host, int(port), connect_timeout_s, label=label)
+        try:
+            self.mav = mavutil.mavlink_connection(
+                connection, source_system=source_system, source_component=source_component,
+                autoreconnect=False)
+        except OSError as exc:
+            raise SitlError(f"{label}: cannot connect to {connection}: {exc}") from exc
         self.log = FlightLog()
         self.sim_time_s: float | None = None
         self.target_system = 1
@@ -384,8 +395,8 @@ class MavLink:
 
     def wait_sim_time(self, wall_s: float = 30.0) -> float:
         """The current simulated time (waits for a first timestamped message)."""
-        self.pump(wall_s, lambda m: self.sim_time_s is not None) if self.sim_time_s is None \
-            else None
+        if self.sim_time_s is None:
+            self.pump(wall_s, lambda m: self.sim_time_s is not None)
         if self.sim_time_s is None:
             raise SitlError(f"{self.label}: no timestamped message within {wall_s:.0f} s")
         return self.sim_time_s
