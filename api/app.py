@@ -165,12 +165,21 @@ def create_app(
     settings: Settings | None = None,
     *,
     job_fn: JobFunction = run_plan_job,
-    executor_factory: ExecutorFactory = process_pool_factory,
+    executor_factory: ExecutorFactory | None = None,
     reporter_factory: ReporterFactory | None = None,
 ) -> FastAPI:
     """The service. `job_fn`, `executor_factory` and `reporter_factory` are where a
-    cluster executor (or a test's fault injection) plugs in."""
+    cluster executor (or a test's fault injection) plugs in; without a factory,
+    `settings.executor` chooses (the process pool, or Dask: api/cluster.py)."""
     settings = settings or get_settings()
+    if executor_factory is None:
+        if settings.executor == "dask":
+            from api.cluster import dask_parts
+
+            executor_factory, reporter_factory = dask_parts(
+                str(settings.database), settings.dask_address)
+        else:
+            executor_factory = process_pool_factory
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

@@ -66,6 +66,22 @@ class PoolClosed(RuntimeError):
     pass
 
 
+class ExecutorUnavailable(RuntimeError):
+    """Raised by an executor's `submit` while it cannot reach its workers (a cluster
+    whose scheduler is down). A new job is refused (503); a job already stored stays
+    queued and is submitted again once the executor takes jobs."""
+
+
+class ExecutorLost(Exception):  # noqa: N818 - an outcome, not a bug
+    """A job's future ends with this when the executor lost it without running it to
+    the end (a cluster's scheduler connection dropped): the job goes back to queued."""
+
+
+class WorkerLost(Exception):  # noqa: N818
+    """A job's future ends with this when the (remote) worker running it died and the
+    executor gave up on it; the message names the worker."""
+
+
 @dataclass
 class _Entry:
     job: PlanJob
@@ -132,6 +148,8 @@ class PlanPool:
         self._on_job_finished = on_job_finished or (lambda job_id: None)
         self._lock = threading.RLock()
         self._entries: dict[str, _Entry] = {}
+        # Stored, queued jobs waiting for an unavailable executor (ExecutorUnavailable).
+        self._parked: dict[str, PlanJob] = {}
         self._durations: deque[float] = deque(maxlen=50)
         self._executor: Executor | None = None
         self._generation = 0
@@ -174,7 +192,7 @@ class PlanPool:
     @property
     def in_flight(self) -> int:
         with self._lock:
-            return len(self._entries)
+            return len(self._entries) + len(self._parked)
 
     @property
     def generation(self) -> int:
@@ -193,11 +211,38 @@ class PlanPool:
         with self._lock:
             if self._closing:
                 raise PoolClosed("the pool is shutting down")
-            if not force and len(self._entries) >= self.capacity:
-                raise QueueFull(len(self._entries), self.capacity, self.retry_after_s())
-            self._submit_locked(job)
+            in_flight = len(self._entries) + len(self._parked)
+            if not force and in_flight >= self.capacity:
+                raise QueueFull(in_flight, self.capacity, self.retry_after_s())
+            self._submit_locked(job, park=force)
 
-    def _submit_locked(self, job: PlanJob) -> None:
+    def _submit_locked(self, job: PlanJob, *, park: bool = True) -> None:
+        """Hand a stored queued job to the executor. While the executor is unavailable
+        the job is parked (`park`, for jobs the service already accepted) or refused
+        with PoolClosed (a new request: 503)."""
+        try:
+            self._hand_over_locked(job)
+        except PoolClosed as exc:
+            if not park or not isinstance(exc.__cause__, ExecutorUnavailable):
+                raise
+            self._parked[job.job_id] = job
+
+    def _resubmit_parked(self) -> None:
+        with self._lock:
+            if self._closing or not self._parked:
+                return
+            for job_id, job in list(self._parked.items()):
+                del self._parked[job_id]
+                try:
+                    self._submit_locked(job)
+                except PoolClosed:
+                    log.exception("resubmitting job %s failed", job_id)
+                    if self.store.fail(job_id, "the worker pool cannot take jobs"):
+                        self._finished(job_id, "failed")
+                if job_id in self._parked:
+                    return  # still unavailable: try again later
+
+    def _hand_over_locked(self, job: PlanJob) -> None:
         assert self._executor is not None, "start() the pool first"
         job = replace(job, submission=uuid.uuid4().hex)
         if not self.store.assign_submission(job.job_id, job.submission):
@@ -276,6 +321,9 @@ class PlanPool:
         if isinstance(exc, BrokenExecutor):
             self._broken(entry, exc)
             return
+        if isinstance(exc, (ExecutorLost, WorkerLost)):
+            self._lost(entry, exc)
+            return
         self._forget(entry)
         if exc is None:
             output = future.result()
@@ -347,6 +395,30 @@ class PlanPool:
         if self.store.fail(job_id, reason):
             self._finished(job_id, "failed")
 
+    def _lost(self, entry: _Entry, exc: ExecutorLost | WorkerLost) -> None:
+        """A job a (cluster) executor lost: back to queued when its executor lost
+        contact or it had not started; failed with the reason when its worker died."""
+        job_id = entry.job.job_id
+        with self._lock:
+            if self._entries.get(job_id) is not entry:
+                return
+            del self._entries[job_id]
+            record = self.store.get(job_id)
+            if (record is None or record.finished
+                    or record.submission != entry.job.submission):
+                return
+            if isinstance(exc, ExecutorLost):
+                log.warning("job %s goes back to the queue: %s", job_id, exc)
+                if self.store.requeue(job_id, count_attempt=False) and not self._closing:
+                    self._submit_locked(entry.job)
+                return
+            if record.status == "queued" and record.attempts + 1 < MAX_ATTEMPTS:
+                if self.store.requeue(job_id, count_attempt=True):
+                    self._submit_locked(entry.job)
+                return
+        if self.store.fail(job_id, str(exc)):
+            self._finished(job_id, "failed")
+
     # -- time limit -------------------------------------------------------------------
 
     def _watch_time_limits(self) -> None:
@@ -354,6 +426,7 @@ class PlanPool:
         while not self._stop.wait(interval):
             try:
                 self.enforce_time_limit()
+                self._resubmit_parked()
             except Exception:
                 log.exception("time limit check failed")
 

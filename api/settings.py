@@ -10,7 +10,7 @@ import os
 import re
 from functools import lru_cache
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -36,7 +36,11 @@ class Settings(BaseSettings):
 
     host: str = "127.0.0.1"
     port: Annotated[int, Field(ge=0, le=65535)] = 8000
-    # Planner worker processes.
+    # Where plans run: a local process pool, or a Dask cluster (api/cluster.py).
+    executor: Literal["process", "dask"] = "process"
+    # The Dask scheduler, e.g. tcp://10.0.0.5:8786; unset: a LocalCluster of `workers`.
+    dask_address: str | None = None
+    # Planner worker processes (with a Dask scheduler: the jobs run at once).
     workers: Annotated[int, Field(ge=1, le=256)] = Field(default_factory=_default_workers)
     # Jobs admitted beyond the ones running; more answer 429 with Retry-After.
     queue_size: Annotated[int, Field(ge=0, le=100_000)] = 32

@@ -7,10 +7,12 @@ or the output could not be written.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Iterator
+from concurrent.futures import Executor, ProcessPoolExecutor
 from pathlib import Path
 
 from gcs_planner.benchmark import BenchmarkResult, run_benchmark
@@ -28,6 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(default {DEFAULT_ALGORITHMS})")
     parser.add_argument("--workers", type=int, default=None,
                         help="worker processes (default: the number of cores)")
+    parser.add_argument("--dask", metavar="ADDRESS", default=None,
+                        help="run on the Dask scheduler at ADDRESS (tcp://host:8786) instead"
+                             " of local worker processes; 'local' starts a LocalCluster of"
+                             " --workers processes")
     parser.add_argument("--seed", type=int, default=None,
                         help="seed of run 0 (default: the scenario's planner.seed)")
     parser.add_argument("--json", type=Path, required=True, metavar="FILE",
@@ -91,6 +97,27 @@ def _write(path: Path, data: bytes) -> None:
         tmp.unlink(missing_ok=True)
 
 
+@contextlib.contextmanager
+def _executor(dask: str | None, workers: int) -> Iterator[Executor]:
+    """Local worker processes, or a Dask cluster's executor (the runs are independent
+    tasks; `pure=False`: every run is computed, none shared)."""
+    if dask is None:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            yield pool
+        return
+    from distributed import Client, LocalCluster
+
+    with contextlib.ExitStack() as stack:
+        if dask == "local":
+            cluster = stack.enter_context(LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True,
+                dashboard_address=None, worker_dashboard_address=None, host="127.0.0.1"))
+            client = stack.enter_context(Client(cluster, set_as_default=False))
+        else:
+            client = stack.enter_context(Client(dask, timeout=5, set_as_default=False))
+        yield client.get_executor(pure=False)
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -118,17 +145,21 @@ def run(args: argparse.Namespace) -> int:
         return _fail(f"invalid scenario {args.scenario}:\n{exc}")
 
     total = args.runs * len(algorithms)
+    executor = _executor(args.dask, min(workers, total))
+    try:
+        pool = executor.__enter__()
+    except (OSError, TimeoutError) as exc:
+        return _fail(f"--dask {args.dask}: cannot reach the scheduler: {exc}", status=1)
     try:
         # the bar only on a terminal: logs and pipes get the table alone
-        with (
-            ProcessPoolExecutor(max_workers=min(workers, total)) as pool,
-            tqdm(total=total, unit="run", disable=not sys.stderr.isatty(),
-                 file=sys.stderr) as bar,
-        ):
+        with tqdm(total=total, unit="run", disable=not sys.stderr.isatty(),
+                  file=sys.stderr) as bar:
             bench = run_benchmark(scenario, algorithms, args.runs, pool, seed_base=args.seed,
                                   on_run_done=lambda record: bar.update())
     except Exception as exc:  # a run's own exception, re-raised by the pool
+        executor.__exit__(None, None, None)
         return _fail(f"a run failed: {type(exc).__name__}: {exc}", status=1)
+    executor.__exit__(None, None, None)
 
     print(format_table(bench))
     fig8, fig9 = figure_paths(args.json)

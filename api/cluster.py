@@ -1,0 +1,401 @@
+"""Plan jobs on a Dask distributed cluster, behind the pool's `concurrent.futures` seam.
+
+`GCS_PLANNER_EXECUTOR=dask` makes the service submit its jobs to a Dask scheduler
+(`GCS_PLANNER_DASK_ADDRESS`, e.g. `tcp://10.0.0.5:8786`) or, without an address, to a
+`LocalCluster` of `GCS_PLANNER_WORKERS` single-threaded worker processes started
+with the service (for trying it out).
+
+Workers need not share the service's SQLite file. They report through the scheduler:
+
+- `DaskJobReporter` (on the worker) sends `start` and `progress` as Dask events on a
+  topic of this service instance (`Worker.log_event`), and asks a Dask `Event` named
+  after the job's submission whether to stop;
+- `DaskExecutor` (in the service) subscribes to the topic and applies the messages to
+  the store, one thread, in order, with the same guarded updates as the process pool's
+  workers (`store.SQLiteJobReporter`); when the store says the job is no longer
+  running under that submission (cancelled, over the time limit, resubmitted) it sets
+  the job's stop `Event`, and the worker stops at its next progress report.
+
+A job's result travels back as the Dask task's result and is applied after the
+messages that came before it. Failures the pool sees (api.pool):
+
+- the worker running the job died: Dask runs the task again on another worker (the
+  scheduler's `allowed-failures`, 3 by default; the service counts the attempt and logs
+  the worker lost), and past that the job fails with `WorkerLost` naming the worker;
+- the scheduler cannot be reached: `submit` raises `ExecutorUnavailable` (a new job is
+  answered 503 with Retry-After), the jobs it held go back to queued, and all queued
+  jobs are submitted again once the scheduler answers.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import queue
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from concurrent.futures import Executor, Future
+from dataclasses import dataclass, field
+from typing import Any
+
+from distributed import Client, Event, LocalCluster, WorkerPlugin, get_worker
+
+from api.jobs import JobOutput, JobReporter, PlanJob
+from api.pool import ExecutorLost, ExecutorUnavailable, WorkerLost
+from api.store import SQLiteJobReporter, connect
+
+log = logging.getLogger(__name__)
+
+CONNECT_TIMEOUT_S = 5.0  # one attempt to reach the scheduler
+RECONNECT_INTERVAL_S = 2.0  # between attempts while it is unreachable
+
+
+def stop_event_name(job_id: str, submission: str) -> str:
+    return f"gcs-planner-stop-{job_id}-{submission}"
+
+
+@dataclass(frozen=True)
+class DaskJobReporter:
+    """The worker side of a job's reports (picklable: names only)."""
+
+    topic: str
+    job_id: str
+    submission: str
+
+    def _send(self, kind: str, **fields: Any) -> None:
+        worker = get_worker()
+        worker.log_event(self.topic, {"kind": kind, "job": self.job_id,
+                                      "submission": self.submission,
+                                      "worker": worker.address, **fields})
+
+    def _stop_requested(self) -> bool:
+        try:
+            return bool(Event(stop_event_name(self.job_id, self.submission)).is_set())
+        except Exception:  # the scheduler is gone: nobody can receive the result
+            log.warning("job %s: cannot reach the Dask scheduler; stopping", self.job_id)
+            return True
+
+    def start(self, pid: int) -> bool:
+        if self._stop_requested():
+            return False
+        self._send("start", pid=pid)
+        return True
+
+    def progress(self, iteration: int, total: int) -> bool:
+        self._send("progress", iteration=iteration, total=total)
+        return not self._stop_requested()
+
+
+@dataclass(frozen=True)
+class WorkerResult:
+    pid: int
+    worker: str
+    output: JobOutput | None
+
+
+def run_on_worker(fn: Callable[[PlanJob, JobReporter], JobOutput | None], job: PlanJob,
+                  reporter: JobReporter) -> WorkerResult:
+    """What the Dask task runs: the job function, and who ran it (the service claims the
+    job with it if the result arrives before the worker's start message)."""
+    output = fn(job, reporter)
+    return WorkerResult(os.getpid(), get_worker().address, output)
+
+
+class _WarmUp(WorkerPlugin):
+    """Worker plugin: import the planner when a worker joins, not in its first job."""
+
+    name = "gcs-planner-warm-up"
+
+    def setup(self, worker: Any) -> None:
+        import api.pipeline  # noqa: F401
+
+
+@dataclass
+class _Tracked:
+    future: Future
+    task: Any  # distributed.Future
+    worker: str | None = None  # the worker the service last saw start it
+    running: bool = False  # the concurrent future was set running
+
+
+@dataclass
+class _Connection:
+    client: Any
+    cluster: Any = None
+    since: float = field(default_factory=time.monotonic)
+
+
+class DaskExecutor(Executor):
+    """`concurrent.futures.Executor` over a Dask client. `submit(fn, job, reporter)`
+    with a DaskJobReporter built by `reporter_for` (the pool's reporter factory)."""
+
+    def __init__(self, database: str, *, address: str | None = None, workers: int = 2,
+                 connect_timeout_s: float = CONNECT_TIMEOUT_S,
+                 reconnect_interval_s: float = RECONNECT_INTERVAL_S) -> None:
+        self.database = database
+        self.address = address
+        self.workers = workers
+        self.topic = f"gcs-planner-jobs-{uuid.uuid4().hex}"
+        self._connect_timeout_s = connect_timeout_s
+        self._reconnect_interval_s = reconnect_interval_s
+        self._lock = threading.RLock()
+        self._tracked: dict[tuple[str, str], _Tracked] = {}
+        self._stopping: set[tuple[str, str]] = set()  # stop Events set, cleared when done
+        self._conn: _Connection | None = None
+        self._unavailable_since = time.monotonic()
+        self._last_error = "not connected yet"
+        self._inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self._closed = threading.Event()
+        self._handler = threading.Thread(target=self._handle_loop, name="dask-events",
+                                         daemon=True)
+        self._handler.start()
+        self._try_connect()
+        self._watcher = threading.Thread(target=self._watch, name="dask-connection",
+                                         daemon=True)
+        self._watcher.start()
+
+    # -- connection ---------------------------------------------------------------------
+
+    def _try_connect(self) -> bool:
+        cluster = None
+        try:
+            if self.address:
+                client = Client(self.address, timeout=self._connect_timeout_s,
+                                set_as_default=False)
+            else:
+                cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                       processes=True, dashboard_address=None,
+                                       worker_dashboard_address=None, host="127.0.0.1",
+                                       scheduler_port=0)
+                client = Client(cluster, set_as_default=False)
+            client.subscribe_topic(self.topic, self._on_event)
+            client.register_plugin(_WarmUp())
+        except Exception as exc:  # OSError, TimeoutError, a refused handshake
+            self._last_error = f"{type(exc).__name__}: {str(exc).strip()[:200]}"
+            if cluster is not None:
+                cluster.close()
+            return False
+        with self._lock:
+            self._conn = _Connection(client, cluster)
+        log.info("connected to the Dask scheduler %s", client.scheduler.address)
+        return True
+
+    def _connected(self) -> _Connection | None:
+        conn = self._conn
+        if conn is None or conn.client.status != "running":
+            return None
+        return conn
+
+    def _watch(self) -> None:
+        while not self._closed.wait(self._reconnect_interval_s):
+            with self._lock:
+                conn = self._conn
+            if conn is not None and conn.client.status in ("closed", "closing", "failed"):
+                # The client gave up reconnecting by itself: start a new one.
+                log.warning("lost the Dask scheduler %s; reconnecting", self.address)
+                with self._lock:
+                    self._conn = None
+                    self._unavailable_since = time.monotonic()
+                    self._last_error = "the connection to the scheduler was lost"
+                try:
+                    conn.client.close(timeout=1)
+                except Exception:
+                    pass
+            if self._conn is None:
+                self._try_connect()
+
+    @property
+    def available(self) -> bool:
+        return self._connected() is not None
+
+    def unavailable_reason(self) -> str:
+        where = self.address or "(local cluster)"
+        down = time.monotonic() - self._unavailable_since
+        return (f"the Dask scheduler {where} is unreachable (for {down:.0f} s;"
+                f" {self._last_error}); queued jobs wait for it")
+
+    # -- Executor -------------------------------------------------------------------------
+
+    def reporter_for(self, job: PlanJob) -> DaskJobReporter:
+        return DaskJobReporter(self.topic, job.job_id, job.submission)
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
+        if self._closed.is_set():
+            raise RuntimeError("cannot schedule new futures after shutdown")
+        conn = self._connected()
+        if conn is None:
+            raise ExecutorUnavailable(self.unavailable_reason())
+        job, reporter = args[0], args[1]
+        if not isinstance(reporter, DaskJobReporter):
+            raise TypeError("DaskExecutor runs jobs with its own reporter (reporter_for)")
+        future: Future = Future()
+        try:
+            task = conn.client.submit(run_on_worker, fn, job, reporter, pure=False,
+                                      key=f"plan-{job.job_id}-{job.submission}")
+        except Exception as exc:  # the client went away between the check and the call
+            raise ExecutorUnavailable(f"{self.unavailable_reason()}: {exc}") from exc
+        key = (job.job_id, job.submission)
+        with self._lock:
+            self._tracked[key] = _Tracked(future, task)
+        future.add_done_callback(lambda f: f.cancelled() and self._cancel_task(task))
+        task.add_done_callback(lambda t: self._inbox.put(("done", key)))
+        return future
+
+    def _cancel_task(self, task: Any) -> None:
+        try:
+            task.cancel()
+        except Exception:
+            pass
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._closed.set()
+        self._inbox.put(("close", None))
+        with self._lock:
+            conn, self._conn = self._conn, None
+            tracked = list(self._tracked.values())
+        if cancel_futures:
+            for t in tracked:
+                t.future.cancel()
+        if conn is not None:
+            try:
+                conn.client.close(timeout=5)
+            finally:
+                if conn.cluster is not None:
+                    conn.cluster.close(timeout=10)
+
+    # -- messages -------------------------------------------------------------------------
+
+    def _on_event(self, event: tuple[float, dict]) -> None:
+        self._inbox.put(("event", event[1]))
+
+    def _handle_loop(self) -> None:
+        while True:
+            kind, payload = self._inbox.get()
+            if kind == "close":
+                return
+            try:
+                if kind == "event":
+                    self._handle_event(payload)
+                else:
+                    self._handle_done(payload)
+            except Exception:
+                log.exception("handling Dask %s %r failed", kind, payload)
+
+    def _stop(self, job_id: str, submission: str) -> None:
+        conn = self._connected()
+        if conn is None:
+            return
+        try:
+            Event(stop_event_name(job_id, submission), client=conn.client).set()
+            with self._lock:
+                self._stopping.add((job_id, submission))
+        except Exception:
+            log.warning("could not ask the worker to stop job %s", job_id)
+
+    def _handle_event(self, msg: dict) -> None:
+        job_id, submission = msg["job"], msg["submission"]
+        reporter = SQLiteJobReporter(self.database, job_id, submission)
+        with self._lock:
+            tracked = self._tracked.get((job_id, submission))
+        if msg["kind"] == "start":
+            if tracked is not None and tracked.worker not in (None, msg["worker"]):
+                self._rerun(job_id, submission, tracked.worker, msg["worker"])
+            if not reporter.start(int(msg["pid"])):
+                self._stop(job_id, submission)
+                return
+            if tracked is not None:
+                tracked.worker = msg["worker"]
+                self._set_running(tracked)
+        elif msg["kind"] == "progress":
+            if not reporter.progress(int(msg["iteration"]), int(msg["total"])):
+                self._stop(job_id, submission)
+
+    def _rerun(self, job_id: str, submission: str, lost: str, new: str) -> None:
+        """Dask runs a task again when its worker died: count the attempt, claim anew."""
+        log.warning("job %s: Dask worker %s was lost while running it; running again on %s",
+                    job_id, lost, new)
+        conn = connect(self.database)
+        try:
+            conn.execute(
+                "UPDATE jobs SET status = 'queued', started_at = NULL, worker_pid = NULL,"
+                " iteration = 0, attempts = attempts + 1 WHERE id = ? AND status = 'running'"
+                " AND submission = ?", (job_id, submission))
+        finally:
+            conn.close()
+
+    @staticmethod
+    def _set_running(tracked: _Tracked) -> None:
+        if not tracked.running:
+            tracked.running = True
+            tracked.future.set_running_or_notify_cancel()
+
+    def _handle_done(self, key: tuple[str, str]) -> None:
+        with self._lock:
+            tracked = self._tracked.pop(key, None)
+        if tracked is None:
+            return
+        self._clear_stop(key)
+        task, future = tracked.task, tracked.future
+        if future.cancelled():
+            return
+        if task.status == "cancelled":
+            self._set_running(tracked)
+            future.set_exception(ExecutorLost(
+                "the connection to the Dask scheduler was lost while the job was"
+                " queued or running there"))
+            return
+        exc = task.exception() if task.status == "error" else None
+        if exc is None:
+            try:
+                result: WorkerResult = task.result()
+            except Exception as fetch:  # the result could not be fetched
+                self._set_running(tracked)
+                future.set_exception(ExecutorLost(f"the job's result was lost: {fetch}"))
+                return
+            if not tracked.running and result.output is not None:
+                # The result came before the worker's start message: claim it now.
+                SQLiteJobReporter(self.database, *key).start(result.pid)
+            self._set_running(tracked)
+            future.set_result(result.output)
+            return
+        self._set_running(tracked)
+        if type(exc).__name__ == "KilledWorker":
+            last = getattr(getattr(exc, "last_worker", None), "address", "?")
+            tries = getattr(exc, "allowed_failures", 0) + 1
+            future.set_exception(WorkerLost(
+                f"Dask worker {last} died while running this job (the scheduler tried"
+                f" {tries} worker{'s' if tries > 1 else ''}: KilledWorker)"))
+        else:
+            future.set_exception(exc)
+
+    def _clear_stop(self, key: tuple[str, str]) -> None:
+        with self._lock:
+            if key not in self._stopping:
+                return
+            self._stopping.discard(key)
+        conn = self._connected()
+        if conn is None:
+            return
+        try:
+            Event(stop_event_name(*key), client=conn.client).clear()
+        except Exception:
+            pass
+
+
+def dask_parts(database: str, address: str | None
+               ) -> tuple[Callable[[int], Executor], Callable[[PlanJob], JobReporter]]:
+    """The pool's executor and reporter factories for a Dask cluster. Each executor the
+    pool makes has its own event topic; jobs get reporters for the newest one."""
+    current: list[DaskExecutor] = []
+
+    def executor_factory(workers: int) -> Executor:
+        executor = DaskExecutor(database, address=address, workers=workers)
+        current[:] = [executor]
+        return executor
+
+    def reporter_factory(job: PlanJob) -> JobReporter:
+        return current[0].reporter_for(job)
+
+    return executor_factory, reporter_factory

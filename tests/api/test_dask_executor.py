@@ -1,0 +1,194 @@
+"""The service on a Dask cluster (api/cluster.py): a real LocalCluster of 2 worker
+processes on 127.0.0.1, reached through its scheduler address as a remote cluster
+would be; jobs, progress, cancel, time limit, a worker killed mid-job, the scheduler
+unreachable."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import time
+
+import httpx
+import pytest
+
+from api.store import JobStore
+from tests.api.conftest import fake_scenario, small_case1, submit, wait_for
+from tests.api.fake_jobs import fake_plan_job
+
+distributed = pytest.importorskip("distributed")
+dask = pytest.importorskip("dask")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    # allowed-failures 1: a task whose worker dies is run once more elsewhere; a
+    # second death fails it (KilledWorker), so one cluster shows both outcomes.
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                     dashboard_address=None, worker_dashboard_address=None,
+                                     host="127.0.0.1",
+                                     scheduler_port=0)
+    yield c
+    c.close()
+
+
+@pytest.fixture
+def dask_settings(settings_factory, cluster):
+    def make(**overrides: object):
+        return settings_factory(executor="dask", dask_address=cluster.scheduler_address,
+                                **overrides)
+    return make
+
+
+def test_plans_run_on_the_cluster_with_progress(dask_settings, serve):
+    server = serve(dask_settings())
+    with httpx.Client(base_url=server.url, timeout=10) as client:
+        real = submit(client, small_case1())
+        slow = submit(client, fake_scenario("fake-slow", iterations=100))
+        seen = wait_for(client, slow, {"running"},
+                        what=lambda b: 0 < b["progress"]["iteration"] < 100)
+        assert seen["progress"]["total"] == 100
+        body = wait_for(client, real, {"done"})
+        assert body["result"]["algorithm"] == "mp-cgwo"
+        assert client.get(f"/plan/{real}/missions/uav1.waypoints").status_code == 200
+        wait_for(client, slow, {"done"})
+        # The same plan as the local pipeline (deterministic across executors).
+        r = client.post("/plan", json=small_case1())
+        again = wait_for(client, r.json()["id"], {"done"})
+        assert again["result"]["cost"] == body["result"]["cost"]
+
+
+def test_cancel_stops_the_worker_and_time_limit_fails(dask_settings, serve):
+    server = serve(dask_settings(job_time_limit_s=1.5), job_fn=fake_plan_job)
+    with httpx.Client(base_url=server.url, timeout=10) as client:
+        job = submit(client, fake_scenario("fake-slow", iterations=2000))  # ~40 s
+        wait_for(client, job, {"running"}, what=lambda b: b["progress"]["iteration"] > 0)
+        assert client.delete(f"/plan/{job}").status_code == 200
+        body = wait_for(client, job, {"cancelled"},
+                        what=lambda b: b["cancel"]["outcome"].startswith("stopped"))
+        assert "stopped by the worker at iteration" in body["cancel"]["outcome"]
+        over = submit(client, fake_scenario("fake-slow", iterations=2000))
+        body = wait_for(client, over, {"failed"}, timeout_s=30)
+        assert "time limit exceeded" in body["error"]
+        # Both workers free again: two short jobs finish at once.
+        short = [submit(client, fake_scenario("fake-slow", iterations=5)) for _ in range(2)]
+        for s in short:
+            wait_for(client, s, {"done"}, timeout_s=20)
+
+
+def test_without_an_address_the_service_starts_a_local_cluster(settings_factory, serve):
+    server = serve(settings_factory(executor="dask", workers=2), job_fn=fake_plan_job)
+    with httpx.Client(base_url=server.url, timeout=10) as client:
+        jobs = [submit(client, fake_scenario("fake-slow", iterations=20)) for _ in range(3)]
+        pids = {wait_for(client, j, {"done"})["result"]["algorithm"] for j in jobs}
+        assert pids == {"fake"}
+
+
+def _kill_worker_of(client: httpx.Client, store: JobStore, job: str) -> int:
+    wait_for(client, job, {"running"}, what=lambda b: b["progress"]["iteration"] > 0)
+    pid = store.get(job).worker_pid
+    os.kill(pid, signal.SIGKILL)
+    return pid
+
+
+def test_a_killed_worker_reruns_then_fails_its_job(dask_settings, serve, tmp_path):
+    settings = dask_settings()
+    server = serve(settings, job_fn=fake_plan_job)
+    store = JobStore(settings.database)
+    with httpx.Client(base_url=server.url, timeout=10) as client:
+        job = submit(client, fake_scenario("fake-slow", iterations=150))  # ~3 s
+        first = _kill_worker_of(client, store, job)
+        # Dask runs it again on the other worker: counted, and it finishes.
+        body = wait_for(client, job, {"done"}, timeout_s=40)
+        assert body["attempts"] == 1
+        assert store.get(job).worker_pid != first
+        # Killed twice: past the scheduler's allowed failures, failed with the reason.
+        job = submit(client, fake_scenario("fake-slow", iterations=400))
+        first = _kill_worker_of(client, store, job)
+        wait_for(client, job, {"running"},
+                 what=lambda b: b["attempts"] == 1 and b["progress"]["iteration"] > 0)
+        _kill_worker_of(client, store, job)
+        body = wait_for(client, job, {"failed"}, timeout_s=40)
+        assert "Dask worker tcp://127.0.0.1:" in body["error"]
+        assert "died while running this job" in body["error"]
+        # The cluster (its nannies restarted the workers) keeps planning.
+        after = submit(client, fake_scenario("fake-slow", iterations=3))
+        wait_for(client, after, {"done"}, timeout_s=40)
+    store.close()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_scheduler_unreachable_is_503_and_queued_jobs_wait(settings_factory, serve):
+    port = _free_port()
+    settings = settings_factory(executor="dask", dask_address=f"tcp://127.0.0.1:{port}")
+    # A job stored by an earlier run, still queued.
+    store = JobStore(settings.database)
+    scenario = fake_scenario("fake-slow", iterations=5)
+    import json
+
+    record = store.create(scenario_name="fake-slow", scenario_json=json.dumps(scenario),
+                          algorithm=None, seed=None, total=5)
+    server = serve(settings, job_fn=fake_plan_job)
+    with httpx.Client(base_url=server.url, timeout=10) as client:
+        r = client.post("/plan", json=scenario)
+        assert r.status_code == 503, r.text
+        assert int(r.headers["Retry-After"]) >= 1
+        assert "Dask scheduler tcp://127.0.0.1:" in r.json()["detail"]
+        assert client.get(f"/plan/{record.id}").json()["status"] == "queued"
+        assert client.get("/healthz").status_code == 200
+        # The scheduler comes up: the queued job runs.
+        late = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                        dashboard_address=None, worker_dashboard_address=None,
+                                     host="127.0.0.1",
+                                        scheduler_port=port)
+        try:
+            wait_for(client, record.id, {"done"}, timeout_s=40)
+            job = submit(client, scenario)
+            wait_for(client, job, {"done"}, timeout_s=20)
+        finally:
+            late.close()
+        # Gone again: new jobs 503, never 500.
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            r = client.post("/plan", json=scenario)
+            assert r.status_code in (202, 503), r.text
+            if r.status_code == 503:
+                break
+            time.sleep(0.5)
+        assert r.status_code == 503
+    store.close()
+
+
+def test_bench_fans_out_to_the_scheduler_with_the_same_results(cluster, tmp_path):
+    import json
+
+    from api.cli import main
+
+    path = tmp_path / "small.json"
+    path.write_text(json.dumps(small_case1(iterations=10)))
+    costs = {}
+    for where in (["--dask", cluster.scheduler_address], ["--workers", "1"]):
+        out = tmp_path / f"bench{len(costs)}.json"
+        assert main(["bench", str(path), "--runs", "3", "--algorithms", "mp-cgwo,de",
+                     "--json", str(out), *where]) == 0
+        doc = json.loads(out.read_text())
+        costs[where[0]] = {a: r["costs"] for a, r in doc["results"].items()}
+    assert costs["--dask"] == costs["--workers"]
+
+
+def test_bench_names_an_unreachable_scheduler(tmp_path, capsys):
+    from api.cli import main
+
+    out = tmp_path / "bench.json"
+    status = main(["bench", "scenarios/paper-case1.json", "--runs", "1", "--json", str(out),
+                   "--dask", f"tcp://127.0.0.1:{_free_port()}"])
+    assert status == 1
+    assert "cannot reach the scheduler" in capsys.readouterr().err
+    assert not out.exists()
