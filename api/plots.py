@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 from gcs_planner.benchmark import BenchmarkResult
 from gcs_planner.result import FlightTrack, PlanResult
 from gcs_planner.scenario import Scenario
-from gcs_planner.terrain import TerrainModel
+from gcs_planner.terrain import terrain_for
 
 # Grid resolution of the terrain: the 3-D mesh dominates the render time.
 SURFACE_GRID = 45
@@ -42,7 +42,7 @@ def _png(fig: Figure) -> bytes:
 
 def _terrain_grid(scenario: Scenario, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(n, n) meshes of x_km, y_km and terrain height z_m (eq. 3) over the bounds."""
-    terrain = TerrainModel.from_terrain(scenario.terrain)
+    terrain = terrain_for(scenario)
     x = np.linspace(*scenario.bounds.x_km, n)
     y = np.linspace(*scenario.bounds.y_km, n)
     xx, yy = np.meshgrid(x, y)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs_planner.scenario import Scenario
-from gcs_planner.terrain import TerrainModel
+from gcs_planner.terrain import TerrainModel, TerrainSurface, terrain_for
 
 # Half-width of the search corridor as a fraction of the start->target ground
 # distance: a detour wider than this is never shorter than a climb (docs/model.md).
@@ -107,6 +107,13 @@ class FastTerrain:
         return z1.reshape(shape)
 
 
+def hot_terrain(terrain: TerrainSurface) -> FastTerrain | TerrainSurface:
+    """The sampler of the hot loop (`height_of_m`, `height_of_xy_m`): eq. (3) as
+    FastTerrain, a DEM itself (its samplers skip the coverage checks: the candidates
+    stay inside the bounds, which lie on data)."""
+    return FastTerrain.from_model(terrain) if isinstance(terrain, TerrainModel) else terrain
+
+
 @dataclass(frozen=True)
 class PathEncoding:
     """Stations along each UAV's start->target line.
@@ -124,13 +131,13 @@ class PathEncoding:
     normals: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
-    terrain: TerrainModel
+    terrain: TerrainSurface
     z_range_m: tuple[float, float]
 
     def __post_init__(self) -> None:
         # The same geometry in m, laid out for decode_m's broadcasting.
         scale = np.array([1000.0, 1000.0, 1.0])
-        object.__setattr__(self, "ground", FastTerrain.from_model(self.terrain))
+        object.__setattr__(self, "ground", hot_terrain(self.terrain))
         object.__setattr__(self, "_lower3", self.lower[:, None, :])
         object.__setattr__(self, "_upper3", self.upper[:, None, :])
         object.__setattr__(self, "_start_m", (self.starts * scale).T[:, :, None].copy())
@@ -150,7 +157,7 @@ class PathEncoding:
     @classmethod
     def from_scenario(cls, scenario: Scenario, waypoints: int | None = None) -> PathEncoding:
         k = scenario.planner.waypoints if waypoints is None else waypoints
-        terrain = TerrainModel.from_terrain(scenario.terrain)
+        terrain = terrain_for(scenario)
         starts = np.array([u.start for u in scenario.fleet], dtype=np.float64)
         targets = np.array([u.target for u in scenario.fleet], dtype=np.float64)
         starts[:, 2] = np.maximum(starts[:, 2], terrain.height(starts[:, 0], starts[:, 1]))

@@ -31,10 +31,10 @@ from gcs_planner.costs.coop import (
 )
 from gcs_planner.costs.fuel import fuel_cost
 from gcs_planner.costs.height import height_cost
-from gcs_planner.costs.threat import Z_FLOOR_M, ThreatField
+from gcs_planner.costs.threat import DemThreatField, ThreatField, threat_field_for
 from gcs_planner.encoding import PathEncoding
 from gcs_planner.scenario import Scenario
-from gcs_planner.terrain import TerrainModel
+from gcs_planner.terrain import TerrainSurface, terrain_for
 
 # m of eq. (8): samples per segment (the segment's end included, its start being
 # the previous segment's end).
@@ -112,8 +112,8 @@ class FleetObjective:
     """
 
     encoding: PathEncoding
-    terrain: TerrainModel
-    threat_field: ThreatField
+    terrain: TerrainSurface
+    threat_field: ThreatField | DemThreatField
     weights: tuple[float, float, float, float, float]  # w1..w5
     safe_height_m: np.ndarray  # (U,) the effective safth: max(safth, min clearance)
     vmin_mps: np.ndarray  # (U,)
@@ -186,7 +186,7 @@ class FleetObjective:
     def from_scenario(cls, scenario: Scenario, waypoints: int | None = None,
                       samples_per_segment: int = SAMPLES_PER_SEGMENT) -> FleetObjective:
         enc = PathEncoding.from_scenario(scenario, waypoints)
-        terrain = TerrainModel.from_terrain(scenario.terrain)
+        terrain = terrain_for(scenario)
         limits = scenario.limits
         w = scenario.planner.weights
         safe = np.array([max(u.safe_height_m, limits.min_clearance_m, MIN_SAFE_HEIGHT_M)
@@ -213,7 +213,7 @@ class FleetObjective:
         for arr in (safe, speeds, straight, margin, shares):
             arr.setflags(write=False)
         return cls(
-            encoding=enc, terrain=terrain, threat_field=ThreatField.from_terrain(terrain),
+            encoding=enc, terrain=terrain, threat_field=threat_field_for(terrain),
             weights=(w.fuel, w.angle, w.height, w.threat, w.coop),
             safe_height_m=safe, vmin_mps=speeds[:, 0].copy(), vmax_mps=speeds[:, 1].copy(),
             straight_m=straight,
@@ -298,8 +298,7 @@ class FleetObjective:
                   out=feats[2:5].reshape(3, u * n, s))
         z_eff = feats[4].reshape(u, n, s)
         z_eff -= self.margin_m
-        np.maximum(z_eff, Z_FLOOR_M, out=z_eff)
-        np.log(feats[4], out=feats[4])
+        np.maximum(z_eff, field.z_floor_m, out=z_eff)
         # Each of a segment's m samples weighs its ground length / m; the
         # normalisation by d_Tmin^2 folded into that weight.
         d_tmin = field.d_tmin_km

@@ -1,4 +1,12 @@
-"""Terrain of the planning space: eq. (1)-(3) of the paper.
+"""Terrain of the planning space: the one interface every part of the code samples.
+
+`terrain_for(scenario)` gives the scenario's terrain: the paper's analytic surface,
+eq. (1)-(3) (`TerrainModel`), or a DEM (`gcs_planner.geo.dem.DemTerrain`, bilinear
+between pixel centres, docs/model.md "DEM terrain"). Both offer
+`height(x_km, y_km) -> z_m` (local coordinates, any broadcastable shapes; a DEM raises
+`TerrainCoverageError` naming a point it has no data for) and `describe()`; the hot
+loop's samplers and the threat term's field come from `encoding.hot_terrain` and
+`costs.threat.threat_field_for`.
 
 x and y are in km (the paper evaluates eq. (1) with km coordinates), heights in m.
 """
@@ -6,12 +14,27 @@ x and y are in km (the paper evaluates eq. (1) with km coordinates), heights in 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 if TYPE_CHECKING:  # scenario validation uses this module: no import cycle at run time
-    from gcs_planner.scenario import Terrain
+    from gcs_planner.scenario import Scenario, Terrain
+
+
+class TerrainCoverageError(ValueError):
+    """A point where the terrain has no height (outside a DEM's extent, or nodata);
+    the message names the point."""
+
+
+class TerrainSurface(Protocol):
+    """What the code asks of a terrain (TerrainModel, DemTerrain)."""
+
+    kind: str
+
+    def height(self, x_km: np.ndarray, y_km: np.ndarray) -> np.ndarray: ...
+
+    def describe(self) -> dict: ...
 
 
 @dataclass(frozen=True)
@@ -34,6 +57,8 @@ class TerrainModel:
     y0_km: np.ndarray
     xs_km: np.ndarray
     ys_km: np.ndarray
+
+    kind = "analytic"
 
     @classmethod
     def from_terrain(cls, terrain: Terrain) -> TerrainModel:
@@ -79,6 +104,26 @@ class TerrainModel:
     def height(self, x_km: np.ndarray, y_km: np.ndarray) -> np.ndarray:
         """Eq. (3): z = max(z1, z2) in m; any broadcastable shapes."""
         return np.maximum(self.base_height(x_km, y_km), self.peak_height(x_km, y_km))
+
+
+    def describe(self) -> dict:
+        """What plan.json says of this terrain."""
+        return {"kind": "analytic", "model": "eq. (1)-(3)", "peaks": int(self.h_m.shape[0])}
+
+
+def terrain_for(scenario: Scenario) -> TerrainSurface:
+    """The scenario's terrain (a DEM's window is read once and cached while the file,
+    origin and bounds are unchanged)."""
+    spec = scenario.terrain
+    dem = getattr(spec, "dem", None)
+    if dem is None:
+        return TerrainModel.from_terrain(spec)
+    from gcs_planner.geo.dem import load_dem_terrain  # rasterio only where a DEM is used
+    from gcs_planner.geo.frame import LocalFrame
+
+    o, b = scenario.origin, scenario.bounds
+    return load_dem_terrain(dem.path, LocalFrame(o.lat_deg, o.lon_deg, o.alt_amsl_m),
+                            (*b.x_km, *b.y_km), dem.vertical_datum)
 
 
 def terrain_height(terrain: Terrain, x_km: np.ndarray, y_km: np.ndarray) -> np.ndarray:

@@ -23,7 +23,7 @@ import numpy as np
 
 from gcs_planner.result import FleetVerification, FlightTrack, UAVVerification
 from gcs_planner.scenario import GROUND_TOLERANCE_M, Scenario
-from gcs_planner.terrain import TerrainModel
+from gcs_planner.terrain import TerrainCoverageError, TerrainSurface, terrain_for
 
 SAMPLE_SPACING_M = 100.0  # SPEC: "sampled every <= 100 m"
 # Separation: time-grid pieces short enough that the shared-target exemption (judged
@@ -77,16 +77,22 @@ def _check_track(track: FlightTrack) -> None:
                          f"{track.cruise_start_index} is not a vertex index (0..{len(pts) - 1})")
 
 
-def verify_uav(scenario: Scenario, terrain: TerrainModel, track: FlightTrack,
+def verify_uav(scenario: Scenario, terrain: TerrainSurface, track: FlightTrack,
                safe_height_m: float) -> tuple[UAVVerification, list[str]]:
     """Terrain clearance, climb/dive and bounds of one track; the reasons it fails."""
     limits = scenario.limits
     uid = track.uav_id
     pts = np.asarray(track.points_km, dtype=np.float64)
     samples, position = sample_track(pts)
-    clearance = samples[:, 2] - terrain.height(samples[:, 0], samples[:, 1])
-    cruise = position >= track.cruise_start_index
     reasons: list[str] = []
+    try:
+        ground = terrain.height(samples[:, 0], samples[:, 1])
+    except TerrainCoverageError as exc:  # a DEM without data under part of the track
+        reasons.append(f"{uid}: {exc}")
+        ground = _ground_where_known(terrain, samples)
+    # no terrain (reported above): no clearance to check there
+    clearance = np.where(np.isnan(ground), np.inf, samples[:, 2] - ground)
+    cruise = position >= track.cruise_start_index
 
     checked = cruise if cruise.any() else np.ones_like(cruise)
     i_min = int(np.flatnonzero(checked)[np.argmin(clearance[checked])])
@@ -141,6 +147,17 @@ def verify_uav(scenario: Scenario, terrain: TerrainModel, track: FlightTrack,
         safe_height_m=safe_height_m,
     )
     return result, reasons
+
+
+def _ground_where_known(terrain: TerrainSurface, samples: np.ndarray) -> np.ndarray:
+    """Terrain height under each sample, NaN where the terrain has none."""
+    out = np.full(len(samples), np.nan)
+    for i, (x, y) in enumerate(samples[:, :2]):
+        try:
+            out[i] = float(terrain.height(np.array([x]), np.array([y]))[0])
+        except TerrainCoverageError:
+            pass
+    return out
 
 
 def _positions_m(track: FlightTrack, times: np.ndarray) -> np.ndarray:
@@ -227,7 +244,7 @@ def verify_tracks(scenario: Scenario, tracks: Sequence[FlightTrack]) -> FleetVer
         seen.add(tr.uav_id)
         _check_track(tr)
     limits = scenario.limits
-    terrain = TerrainModel.from_terrain(scenario.terrain)
+    terrain = terrain_for(scenario)
     uavs: list[UAVVerification] = []
     reasons: list[str] = []
     for tr in tracks:

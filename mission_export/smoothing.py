@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from gcs_planner.scenario import UAV, Bounds
-from gcs_planner.terrain import TerrainModel
+from gcs_planner.terrain import TerrainSurface
 
 CHECK_STEP_M = 50.0
 
@@ -66,11 +66,11 @@ def _samples(points_m: np.ndarray, step_m: float) -> np.ndarray:
     return np.vstack(out)
 
 
-def _clearance(terrain: TerrainModel, pts_m: np.ndarray) -> np.ndarray:
+def _clearance(terrain: TerrainSurface, pts_m: np.ndarray) -> np.ndarray:
     return pts_m[:, 2] - terrain.height(pts_m[:, 0] / 1000.0, pts_m[:, 1] / 1000.0)
 
 
-def smooth_path(terrain: TerrainModel, bounds: Bounds, uav: UAV,
+def smooth_path(terrain: TerrainSurface, bounds: Bounds, uav: UAV,
                 path_km: np.ndarray, *, points_per_leg: int = 4) -> np.ndarray:
     """The smoothed path (M, 3) local `[x_km, y_km, z_m]`, start and target unchanged.
 

@@ -14,8 +14,11 @@ FORBIDDEN = {
 # MAVLink-free vehicle profiles and timing model (one schedule for planner and export).
 MISSION_EXPORT_MAY_USE = {"gcs_planner", "gcs_planner.scenario", "gcs_planner.result",
                           "gcs_planner.terrain", "gcs_planner.vehicles", "gcs_planner.timing"}
-# Third-party packages the core may import (SPEC: numpy, pydantic).
+# Third-party packages the core may import (SPEC: numpy, pydantic) ...
 CORE_THIRD_PARTY = {"numpy", "pydantic"}
+# ... and, in gcs_planner/geo only (the local frame on WGS84 and DEM files), pyproj
+# and rasterio: the rest of the core reaches them only through the terrain interface.
+GEO_THIRD_PARTY = {"pyproj", "rasterio"}
 
 
 def imported_modules(path: Path) -> set[str]:
@@ -54,8 +57,9 @@ def test_core_imports_only_numpy_and_pydantic():
     stdlib = set(sys.stdlib_module_names)
     bad = []
     for path in (ROOT / "gcs_planner").rglob("*.py"):
+        allowed = CORE_THIRD_PARTY | (GEO_THIRD_PARTY if path.parent.name == "geo" else set())
         for name in imported_modules(path):
             top = name.split(".")[0]
-            if top not in stdlib and top not in CORE_THIRD_PARTY and top != "gcs_planner":
+            if top not in stdlib and top not in allowed and top != "gcs_planner":
                 bad.append(f"{path.relative_to(ROOT)} imports {name}")
     assert not bad, bad

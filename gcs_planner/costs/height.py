@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs_planner.terrain import TerrainModel
+from gcs_planner.terrain import TerrainSurface
 
 
-def height_above_terrain_m(terrain: TerrainModel, points: np.ndarray) -> np.ndarray:
+def height_above_terrain_m(terrain: TerrainSurface, points: np.ndarray) -> np.ndarray:
     """h = z - terrain(x, y) in m for points (..., 3) -> (...,)."""
     return points[..., 2] - terrain.height(points[..., 0], points[..., 1])
 

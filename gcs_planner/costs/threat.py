@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs_planner.terrain import TerrainModel
+from gcs_planner.terrain import TerrainModel, TerrainSurface
 
 # d_Tmin of eq. (9): the horizontal margin kept from a peak's contour, km.
 D_TMIN_KM = 0.5
@@ -51,6 +51,8 @@ class ThreatField:
     inv_ys2: np.ndarray
     prefilter: np.ndarray  # (6, P) coefficients of [x^2, y^2, x, y, ln z_eff, 1]
     d_tmin_km: float
+
+    z_floor_m = Z_FLOOR_M
 
     def __post_init__(self) -> None:
         # The per-peak constants the exact penetration needs, one row each, so that
@@ -94,7 +96,7 @@ class ThreatField:
         f = self.feature_buffer(rows * samples)
         f[2] = x_km.reshape(-1)
         f[3] = y_km.reshape(-1)
-        np.log(z_eff_m.reshape(-1), out=f[4])
+        f[4] = z_eff_m.reshape(-1)
         return self.penetration_of_features(f, ds_km.reshape(-1), rows, samples)
 
     @staticmethod
@@ -107,12 +109,13 @@ class ThreatField:
     def penetration_of_features(self, f: np.ndarray, ds_km: np.ndarray, rows: int,
                                 samples: int, ds_every: int = 1) -> np.ndarray:
         """`penetration_integral` of samples given as features f (6, R*S) whose rows
-        2, 3, 4, 5 hold x_km, y_km, ln z_eff, 1 (rows 0, 1 are filled here), ds_km
-        (R*S / ds_every,): sample i weighs ds_km[i // ds_every] (e.g. one value per
-        segment of ds_every samples): (R,)."""
+        2, 3, 4, 5 hold x_km, y_km, z_eff (m, floored), 1 (rows 0, 1 are filled here,
+        row 4 becomes ln z_eff), ds_km (R*S / ds_every,): sample i weighs
+        ds_km[i // ds_every] (e.g. one value per segment of ds_every samples): (R,)."""
         out = np.zeros(rows)
         if self.peaks == 0:
             return out
+        np.log(f[4], out=f[4])
         np.multiply(f[2:4], f[2:4], out=f[0:2])  # x^2, y^2
         g = self._prefilter_t @ f  # (P, R*S)
         hit = (g < 1e-9).reshape(-1).nonzero()[0]  # np.flatnonzero without its wrapper
@@ -141,11 +144,72 @@ class ThreatField:
         return np.bincount(sample // samples, weights=pen, minlength=rows)
 
 
-def threat_cost(field: ThreatField, x_km: np.ndarray, y_km: np.ndarray, z_m: np.ndarray,
+@dataclass(frozen=True)
+class DemThreatField:
+    """Eq. (8)-(10) on a DEM (docs/model.md "Threat on a DEM").
+
+    Eq. (10)'s cone, R_T(h) = (H - h) / tan(theta) with theta "the slope of the
+    terrain", makes a sample's penetration R_T(h) + d_Tmin - d_T; for a cone,
+    R_T(h) - d_T = (terrain(x, y) - h) / tan(theta): the horizontal distance to the
+    contour at height h. On a DEM the same with theta the local slope of the terrain
+    under the sample (the slope of its DEM cell, floored at TAN_THETA_MIN: a plain's
+    contour is not infinitely far):
+
+        penetration = max(0, d_Tmin + (terrain(x, y) - z_eff) / tan(theta))   [km]
+
+    z_eff = z - margin as for the peaks (not floored: a DEM may lie below sea level).
+    Integrated and normalised like ThreatField's.
+    """
+
+    terrain: TerrainSurface  # a DemTerrain (its height_and_slope_m)
+    d_tmin_km: float = D_TMIN_KM
+
+    z_floor_m = -np.inf
+
+    @staticmethod
+    def feature_buffer(size: int) -> np.ndarray:
+        """An empty (6, size) feature array (rows 2, 3, 4: x_km, y_km, z_eff_m)."""
+        return ThreatField.feature_buffer(size)
+
+    def penetration_of_features(self, f: np.ndarray, ds_km: np.ndarray, rows: int,
+                                samples: int, ds_every: int = 1) -> np.ndarray:
+        """As ThreatField.penetration_of_features: samples in rows 2, 3, 4 of f
+        (x_km, y_km, z_eff m), sample i weighing ds_km[i // ds_every]: (R,)."""
+        x_m = np.multiply(f[2], 1000.0)
+        y_m = np.multiply(f[3], 1000.0)
+        ground, km_per_m = self.terrain.height_and_slope_m(x_m, y_m)
+        pen = np.subtract(ground, f[4], out=ground)
+        pen *= km_per_m  # / tan(theta), in km
+        pen += self.d_tmin_km
+        np.maximum(pen, 0.0, out=pen)
+        per = np.add.reduce(pen.reshape(-1, ds_every), axis=1)
+        per *= ds_km
+        return np.add.reduce(per.reshape(rows, -1), axis=1)
+
+    def penetration_integral(self, x_km: np.ndarray, y_km: np.ndarray, z_eff_m: np.ndarray,
+                             ds_km: np.ndarray) -> np.ndarray:
+        """Sum over samples of penetration * ds, km^2; (R, S) arrays -> (R,)."""
+        rows, samples = x_km.shape
+        f = self.feature_buffer(rows * samples)
+        f[2], f[3], f[4] = x_km.reshape(-1), y_km.reshape(-1), z_eff_m.reshape(-1)
+        return self.penetration_of_features(f, ds_km.reshape(-1), rows, samples)
+
+
+def threat_field_for(terrain: TerrainSurface, d_tmin_km: float = D_TMIN_KM
+                     ) -> ThreatField | DemThreatField:
+    """The threat term's field: the Gaussian peaks' exact contours on the analytic
+    terrain, the local-slope form of eq. (10) on a DEM."""
+    if isinstance(terrain, TerrainModel):
+        return ThreatField.from_terrain(terrain, d_tmin_km)
+    return DemThreatField(terrain, d_tmin_km)
+
+
+def threat_cost(field: ThreatField | DemThreatField, x_km: np.ndarray, y_km: np.ndarray,
+                z_m: np.ndarray,
                 margin_m: np.ndarray, ds_km: np.ndarray) -> np.ndarray:
     """k4 * J_threat of paths sampled at (..., S): x_km, y_km, z_m, ds_km (..., S);
     margin_m the vertical margin per sample, broadcastable to them. Returns (...)."""
-    z_eff = np.maximum(z_m - margin_m, Z_FLOOR_M)
+    z_eff = np.maximum(z_m - margin_m, field.z_floor_m)
     lead = z_eff.shape[:-1]
     s = z_eff.shape[-1]
     integral = field.penetration_integral(

@@ -14,7 +14,7 @@ import numpy as np
 
 from gcs_planner.result import Point3
 from gcs_planner.scenario import UAV, Scenario
-from gcs_planner.terrain import TerrainModel
+from gcs_planner.terrain import terrain_for
 from gcs_planner.vehicles import VehicleProfile, profile_for
 from mission_export.geodesy import geodetic_to_local, local_to_geodetic
 from mission_export.items import (
@@ -66,7 +66,7 @@ class BuildContext:
     def __init__(self, scenario: Scenario, profile: VehicleProfile | None) -> None:
         self.scenario = scenario
         self.origin = scenario.origin
-        self.terrain = TerrainModel.from_terrain(scenario.terrain)
+        self.terrain = terrain_for(scenario)
         self.frame = ALTITUDE_FRAMES[scenario.mission.altitude_frame]
         self.profile = profile or profile_for(scenario.mission.vehicle_type)
         radius = scenario.mission.acceptance_radius_m

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from gcs_planner.scenario import Scenario
-from gcs_planner.terrain import TerrainModel
+from gcs_planner.terrain import terrain_for
 from mission_export.missions.model import (
     MissionSet,
     UAVMission,
@@ -26,7 +26,7 @@ CLIMB_SAMPLE_M = 20.0
 def takeoff_climb_reasons(scenario: Scenario, missions: MissionSet) -> list[str]:
     """One infeasibility reason per UAV whose takeoff climb comes too close to the
     terrain (see CLIMB_CLEARANCE_FRACTION); [] when every climb is clear."""
-    terrain = TerrainModel.from_terrain(scenario.terrain)
+    terrain = terrain_for(scenario)
     reasons = []
     for m in missions.missions:
         home, end = m.track.points_km[0], m.track.points_km[m.track.cruise_start_index]
