@@ -15,10 +15,13 @@ from typing import Annotated, Literal
 from pydantic import (
     BaseModel,
     ConfigDict,
+    Discriminator,
     Field,
     StrictFloat,
     StrictInt,
+    Tag,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -142,16 +145,79 @@ class Peak(_Strict):
 
 
 class Terrain(_Strict):
+    """The paper's analytic terrain, eq. (1)-(3)."""
+
     base: BaseTerrain
     peaks: Annotated[list[Peak], Field(max_length=200)]
+
+
+DEM_ID_PATTERN = r"^[0-9a-f]{64}$"
+
+
+class DemSource(_Strict):
+    """A DEM file: `path` relative to the scenario file (absolute once validated), or
+    `id` of a DEM uploaded to the service (POST /terrain). Heights above the geoid."""
+
+    path: Annotated[str, Field(strict=True, min_length=1, max_length=4096)] | None = None
+    id: Annotated[str, Field(strict=True, pattern=DEM_ID_PATTERN)] | None = None
+    vertical_datum: Literal["egm96", "egm2008", "ellipsoid"] = "egm96"
+
+    @model_validator(mode="after")
+    def _one_source(self) -> DemSource:
+        if (self.path is None) == (self.id is None):
+            raise ValueError("give exactly one of path (a file) and id (an uploaded DEM)")
+        if self.vertical_datum == "ellipsoid":
+            raise ValueError("vertical_datum: heights above the WGS84 ellipsoid are not used: "
+                             "MAVLink's AMSL altitudes are above the geoid; convert the DEM to "
+                             "EGM96/EGM2008 heights first (e.g. gdalwarp with a geoid grid)")
+        return self
+
+
+class DemTerrainSpec(_Strict):
+    """`"terrain": {"dem": {...}}`: the terrain is a DEM (docs/model.md "DEM terrain")."""
+
+    dem: DemSource
+
+
+def _terrain_kind(v: object) -> str:
+    if isinstance(v, dict):
+        return "dem" if "dem" in v else "analytic"
+    return "dem" if isinstance(v, DemTerrainSpec) else "analytic"
+
+
+TerrainSpec = Annotated[
+    Annotated[Terrain, Tag("analytic")] | Annotated[DemTerrainSpec, Tag("dem")],
+    Discriminator(_terrain_kind),
+]
+
+
+class GeodeticPoint(_Strict):
+    """A start or target in WGS84: `alt_m` above the ground (agl) or the geoid (amsl)."""
+
+    lat_deg: Annotated[Num, Field(ge=-89.0, le=89.0)]
+    lon_deg: Annotated[Num, Field(ge=-180.0, le=180.0)]
+    alt_m: Annotated[Num, Field(ge=-500.0, le=MAX_ABS_Z_M)]
+    alt_ref: Literal["agl", "amsl"]
+
+
+def _point_kind(v: object) -> str:
+    return "geodetic" if isinstance(v, dict | GeodeticPoint) else "local"
+
+
+# A start or target: local [x_km, y_km, z_m], or geodetic in the input (made local
+# before validation by gcs_planner/geography.py; so a validated UAV's are Point3).
+PointIn = Annotated[
+    Annotated[Point3, Tag("local")] | Annotated[GeodeticPoint, Tag("geodetic")],
+    Discriminator(_point_kind),
+]
 
 
 class UAV(_Strict):
     """One vehicle: start and target as [x_km, y_km, z_m], speed range, safe height."""
 
     id: Annotated[str, Field(strict=True, pattern=UAV_ID_PATTERN)]
-    start: Point3
-    target: Point3
+    start: PointIn
+    target: PointIn
     speed_mps: Point2
     safe_height_m: Annotated[Num, Field(ge=0.0)]
 
@@ -257,15 +323,29 @@ class Scenario(_Strict):
     name: Annotated[str, Field(strict=True, min_length=1, max_length=100)]
     origin: Origin
     bounds: Bounds
-    terrain: Terrain
+    terrain: TerrainSpec
     fleet: Annotated[list[UAV], Field(min_length=1, max_length=MAX_FLEET)]
     planner: PlannerSettings = PlannerSettings()
     mission: MissionSettings = MissionSettings()
     limits: Limits = Limits()
 
+    @model_validator(mode="before")
+    @classmethod
+    def _geography(cls, data: object, info: ValidationInfo) -> object:
+        """DEM path resolved, origin and bounds derived, geodetic points made local
+        (gcs_planner/geography.py)."""
+        if not isinstance(data, dict):
+            return data
+        from gcs_planner.geography import resolve_geography
+
+        return resolve_geography(data, info.context or {})
+
     @model_validator(mode="after")
     def _fleet_consistent(self) -> Scenario:
-        from gcs_planner.terrain import TerrainModel  # here: terrain.py imports this module
+        from gcs_planner.terrain import (  # here: terrain.py imports this module
+            TerrainCoverageError,
+            terrain_for,
+        )
 
         # The azimuthal equidistant frame runs through a pole and out the other side; an
         # autopilot's lat/lon navigation (longitude scaled by cos(lat)) breaks down there.
@@ -287,11 +367,17 @@ class Scenario(_Strict):
                                  "their mission files would collide on case-insensitive "
                                  "file systems (Windows, macOS)")
             seen[uav.id.casefold()] = uav.id
-        model = TerrainModel.from_terrain(self.terrain)
+        try:
+            model = terrain_for(self)
+        except TerrainCoverageError as exc:
+            raise ValueError(str(exc)) from None
         for i, uav in enumerate(self.fleet):
             for field in ("start", "target"):
                 p = getattr(uav, field)
                 where = f"fleet.{i}.{field} ({uav.id})"
+                if isinstance(p, GeodeticPoint):
+                    raise ValueError(f"{where}: a geodetic point needs an origin, or a DEM "
+                                     "or other geodetic points to derive it from")
                 if not self.bounds.contains(p):
                     raise ValueError(
                         f"{where} {list(p)} is outside bounds x_km {list(self.bounds.x_km)}, "
@@ -317,11 +403,22 @@ class ScenarioError(ValueError):
         self.errors = errors or []
 
 
+# Tags of the discriminated unions: pydantic puts them in an error's location after the
+# field (terrain.analytic.base.c); the path a user wrote has none.
+_UNION_TAGS = {"terrain": {"analytic", "dem"}, "start": {"local", "geodetic"},
+               "target": {"local", "geodetic"}}
+
+
+def _user_loc(loc: tuple) -> list[str]:
+    return [str(part) for i, part in enumerate(loc)
+            if not (i and str(part) in _UNION_TAGS.get(str(loc[i - 1]), ()))]
+
+
 def describe_validation_error(exc: ValidationError) -> str:
     """One line per problem: `field.path: reason`."""
     lines = []
     for err in exc.errors():
-        loc = ".".join(str(part) for part in err["loc"])
+        loc = ".".join(_user_loc(err["loc"]))
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"].endswith(("_type", "_parsing", "finite_number")):
             got = repr(err.get("input"))
@@ -330,12 +427,21 @@ def describe_validation_error(exc: ValidationError) -> str:
     return "\n".join(lines)
 
 
-def parse_scenario(data: dict | str | bytes) -> Scenario:
-    """Validate a scenario from a dict or JSON text; raise ScenarioError naming the fields."""
+def parse_scenario(data: dict | str | bytes, *, base_dir: str | Path | None = None,
+                   terrain_dir: str | Path | None = None, allow_dem_path: bool = True
+                   ) -> Scenario:
+    """Validate a scenario from a dict or JSON text; raise ScenarioError naming the fields.
+
+    base_dir: what a DEM's relative `path` is relative to (the scenario file's folder;
+    default the working directory); terrain_dir: where uploaded DEMs (`id`) are stored;
+    allow_dem_path False refuses DEM paths (a service reads no files its clients name).
+    """
+    context = {"base_dir": base_dir, "terrain_dir": terrain_dir,
+               "allow_dem_path": allow_dem_path}
     try:
         if isinstance(data, str | bytes):
-            return Scenario.model_validate_json(data)
-        return Scenario.model_validate(data)
+            return Scenario.model_validate_json(data, context=context)
+        return Scenario.model_validate(data, context=context)
     except ValidationError as exc:
         raise ScenarioError(describe_validation_error(exc), exc.errors()) from exc
 
@@ -364,4 +470,4 @@ def load_scenario(path: str | Path) -> Scenario:
     except ValueError as exc:  # an integer of thousands of digits
         reason = str(exc).split(";")[0]  # not Python's advice to raise its limit
         raise ScenarioError(f"{p}: not a scenario: a number too long to read: {reason}") from None
-    return parse_scenario(text)
+    return parse_scenario(text, base_dir=p.resolve().parent)

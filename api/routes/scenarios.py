@@ -39,7 +39,8 @@ def list_scenarios(settings: SettingsDep) -> ScenarioList:
         if not NAME_PATTERN.match(path.stem):
             continue
         try:
-            uavs: int | None = len(parse_scenario(path.read_text(encoding="utf-8")).fleet)
+            uavs: int | None = len(parse_scenario(path.read_text(encoding="utf-8"),
+                                                  base_dir=path.parent).fleet)
             error = None
         except (OSError, UnicodeDecodeError, ScenarioError) as exc:
             uavs, error = None, str(exc).splitlines()[0]
