@@ -14,6 +14,7 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -22,6 +23,7 @@ from api.jobs import JobFunction, PlanJob, run_plan_job
 from api.metrics import HTTPMetricsMiddleware, Metrics
 from api.pool import ExecutorFactory, PlanPool, ReporterFactory, process_pool_factory
 from api.routes import ROUTERS
+from api.routes.page import STATIC_DIR
 from api.schemas import Problem
 from api.settings import Settings, get_settings
 from api.store import JobStore
@@ -217,6 +219,8 @@ def create_app(
     app.state.settings = settings
     for router in ROUTERS:
         app.include_router(router, responses=COMMON_RESPONSES)
+    # the operator page's files (index.html is served at "/" by api.routes.page)
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(Exception, _unexpected)

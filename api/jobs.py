@@ -22,6 +22,8 @@ MEDIA_TYPES: dict[str, str] = {
     ".json": "application/json",
     ".png": "image/png",
 }
+# The service's extra file per job: the flown tracks (api.pipeline.tracks_json).
+TRACKS_FILE = "tracks.json"
 PROGRESS_INTERVAL_S = 0.2  # at most ~5 progress writes per second per job
 
 
@@ -98,15 +100,16 @@ def run_plan_job(job: PlanJob, reporter: JobReporter) -> JobOutput | None:
     """Plan `job`'s scenario with the shared pipeline (api.pipeline.run_pipeline)."""
     # Imported here: the planner and matplotlib load in the workers (the fork server
     # preloads them), not in the service process, which only routes and stores.
-    from api.pipeline import run_pipeline
+    from api.pipeline import run_pipeline, tracks_json
     from gcs_planner.scenario import parse_scenario
 
     if not reporter.start(os.getpid()):
         return None
     scenario = parse_scenario(job.scenario_json)
+    # No plot here: a job's critical path is planning and export; the figure is drawn
+    # on its first request (api.plot_cache) and most jobs are never looked at as PNG.
     output = run_pipeline(scenario, algorithm=job.algorithm, seed=job.seed,
-                          progress=ThrottledProgress(reporter))
-    return JobOutput(
-        result_json=output.result.model_dump_json(),
-        files={name: (media_type(name), data) for name, data in output.files.items()},
-    )
+                          progress=ThrottledProgress(reporter), plot=False)
+    files = {name: (media_type(name), data) for name, data in output.files.items()}
+    files[TRACKS_FILE] = (media_type(TRACKS_FILE), tracks_json(output.missions))
+    return JobOutput(result_json=output.result.model_dump_json(), files=files)

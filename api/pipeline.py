@@ -11,8 +11,8 @@ Files (`PlanOutput.files`, keyed by name):
   `plan_document`); deterministic: the same scenario and seed give the same bytes
   except the timing fields in `TIMING_FIELDS`.
 - "<uav_id>.waypoints": QGC WPL 110; "<uav_id>.plan": QGroundControl JSON.
-- "plot.png": Figures 4 and 5 (only with plot=True). `write_outputs` writes it to
-  disk as `plan.png` (SPEC "Command line"; see `FILE_NAMES_ON_DISK`).
+- "plot.png": Figures 4 and 5 (only with plot=True; the service draws it on demand).
+  `write_outputs` writes it to disk as `plan.png` (see `FILE_NAMES_ON_DISK`).
 """
 
 from __future__ import annotations
@@ -25,9 +25,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from api.plots import plan_png
 from gcs_planner.planner import solve
-from gcs_planner.result import FleetVerification, PlanResult
+from gcs_planner.result import FleetVerification, FlightTrack, PlanResult
 from gcs_planner.scenario import Scenario
 from gcs_planner.verification import verify_tracks
 from mission_export.missions import (
@@ -131,6 +133,28 @@ def plan_document(result: PlanResult, missions: MissionSet) -> dict:
 
 def plan_json(result: PlanResult, missions: MissionSet) -> bytes:
     return (json.dumps(plan_document(result, missions), indent=2, allow_nan=False) + "\n").encode()
+
+
+def tracks_json(missions: MissionSet) -> bytes:
+    """The polylines the autopilots will fly, per UAV (the exported missions' tracks):
+    `{"uavs": [{"uav_id", "points_km": [[x_km, y_km, z_m], ...], "times_s": [...],
+    "cruise_start_index"}]}`. The service stores it beside the mission files so that the
+    operator page and the plot drawn on demand show what will be flown."""
+    doc = {"uavs": [
+        {"uav_id": m.track.uav_id,
+         "points_km": np.asarray(m.track.points_km, dtype=np.float64).round(6).tolist(),
+         "times_s": np.asarray(m.track.times_s, dtype=np.float64).round(3).tolist(),
+         "cruise_start_index": int(m.track.cruise_start_index)}
+        for m in missions.missions]}
+    return json.dumps(_finite_or_none(doc), separators=(",", ":")).encode()
+
+
+def tracks_from_json(data: bytes) -> list[FlightTrack]:
+    """The inverse of `tracks_json`."""
+    return [FlightTrack(uav_id=u["uav_id"], points_km=np.asarray(u["points_km"], dtype=float),
+                        times_s=np.asarray(u["times_s"], dtype=float),
+                        cruise_start_index=int(u["cruise_start_index"]))
+            for u in json.loads(data)["uavs"]]
 
 
 def run_pipeline(

@@ -152,3 +152,48 @@ def case1_example() -> dict[str, Any] | None:
         return json.loads((BUNDLED_SCENARIOS / "paper-case1.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
+
+
+class PageConfig(_Out):
+    """What the operator page needs to know of the server's settings (never a
+    connection string or the token)."""
+
+    tile_url: str | None  # GCS_PLANNER_TILE_URL: an XYZ template, None without one
+    tile_attribution: str
+    uploads_enabled: bool  # a token is configured
+    vehicles: list[str]  # configured vehicle names, for the upload form
+    max_fleet: int
+    max_wait_s: float  # the long poll's limit
+    algorithms: list[str]
+
+
+class TerrainGrid(_Out):
+    """Terrain height on a regular grid of the scenario's bounds (the model the
+    scenario has, through gcs_planner's terrain height): `z_m[j][i]` at
+    (`x_km[i]`, `y_km[j]`), rows south to north."""
+
+    x_km: list[float]
+    y_km: list[float]
+    z_m: list[list[float]]
+    z_min_m: float
+    z_max_m: float
+
+
+class UAVPaths(_Out):
+    """One UAV's geometry for the page, local `[x_km, y_km, z_m]`."""
+
+    id: str
+    start: tuple[float, float, float]
+    target: tuple[float, float, float]
+    waypoints_km: list[tuple[float, float, float]]  # the planned ones: start, P1..Pn, target
+    track_km: list[tuple[float, float, float]]  # what the autopilot flies (takeoff included)
+    times_s: list[float]  # at each track vertex
+    mission: dict[str, Any]  # plan.json's "missions" entry (speed, holds, items, ...)
+
+
+class PlanPaths(_Out):
+    id: str
+    origin: dict[str, float]
+    bounds: dict[str, list[float]]
+    vehicle_type: str | None
+    uavs: list[UAVPaths]

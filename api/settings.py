@@ -56,6 +56,10 @@ class Settings(BaseSettings):
     token: SecretStr | None = None
     upload_timeout_s: Annotated[float, Field(gt=0.0, le=600.0)] = 30.0
     log_level: str = "info"
+    # XYZ map tiles for the operator page, e.g. "https://tiles.example/{z}/{x}/{y}.png"
+    # (a site's own server; the page's base layer is the terrain the server renders).
+    tile_url: str | None = None
+    tile_attribution: str = ""
 
     @field_validator("vehicles")
     @classmethod
@@ -65,6 +69,19 @@ class Settings(BaseSettings):
                 raise ValueError(f"vehicle name {name!r} must match {VEHICLE_NAME_PATTERN}")
             if not connection.strip():
                 raise ValueError(f"vehicle {name!r}: empty connection string")
+        return v
+
+    @field_validator("tile_url")
+    @classmethod
+    def _tile_template(cls, v: str | None) -> str | None:
+        if v is None or not v.strip():
+            return None
+        missing = [p for p in ("{z}", "{x}", "{y}") if p not in v]
+        if missing:
+            raise ValueError(f"tile URL needs the placeholders {{z}}, {{x}}, {{y}}"
+                             f" (missing {', '.join(missing)})")
+        if not re.match(r"^(https?://|/)", v):
+            raise ValueError("tile URL must start with http://, https:// or /")
         return v
 
     @field_validator("token")

@@ -201,6 +201,31 @@ class JobStore:
             ).fetchall()
         return [r[0] for r in rows]
 
+    def add_file(self, job_id: str, name: str, media_type: str, data: bytes) -> bool:
+        """Store a file rendered after the job finished (the plot, on its first request);
+        only for a `done` job, and never over a file already stored (the first one wins:
+        files are deterministic). False if nothing was written."""
+        with self._tx() as c:
+            cur = c.execute(
+                "INSERT OR IGNORE INTO files (job_id, name, media_type, data)"
+                " SELECT ?, ?, ?, ? WHERE EXISTS"
+                " (SELECT 1 FROM jobs WHERE id = ? AND status = 'done')",
+                (job_id, name, media_type, sqlite3.Binary(data), job_id),
+            )
+        return cur.rowcount == 1
+
+    def delete(self, job_id: str) -> int | None:
+        """Remove a finished job and its files in one transaction (a history entry the
+        operator no longer wants). Returns the number of files removed, or None when the
+        job does not exist or is still queued or running (nothing changed)."""
+        with self._tx() as c:
+            row = c.execute("SELECT status FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            if row is None or row[0] not in FINISHED:
+                return None
+            files = c.execute("DELETE FROM files WHERE job_id = ?", (job_id,)).rowcount
+            c.execute("DELETE FROM jobs WHERE id = ?", (job_id,))
+        return int(files)
+
     def ping(self) -> bool:
         return self._one("SELECT 1") == (1,)
 

@@ -1,5 +1,5 @@
 """One router per resource; `ROUTERS` is what the app includes."""
 
-from api.routes import health, metrics, plans, scenarios
+from api.routes import health, metrics, page, plans, scenarios
 
-ROUTERS = (plans.router, scenarios.router, health.router, metrics.router)
+ROUTERS = (plans.router, scenarios.router, health.router, metrics.router, page.router)

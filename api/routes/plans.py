@@ -12,6 +12,7 @@ from starlette.concurrency import run_in_threadpool
 
 from api.deps import EventsDep, MetricsDep, PoolDep, SettingsDep, StoreDep, UploadAuthDep
 from api.jobs import PlanJob, media_type
+from api.plot_cache import plot_png
 from api.pool import PoolClosed, QueueFull
 from api.schemas import (
     CancelInfo,
@@ -215,10 +216,23 @@ async def get_plan(
 
 @router.delete("/{job_id}", response_model=CancelResult, responses=_ERRORS,
                summary="Cancel a plan job")
-def cancel_plan(job_id: str, store: StoreDep, pool: PoolDep) -> CancelResult:
+def cancel_plan(
+    job_id: str, store: StoreDep, pool: PoolDep,
+    purge: Annotated[bool, Query(description=(
+        "remove a finished job (done, failed, cancelled) and its files from the store;"
+        " 409 while it is queued or running (cancel it first)"))] = False,
+) -> CancelResult:
     """Queued: it never runs. Running: the worker stops at its next optimizer iteration
-    (a result that still arrives is discarded). `outcome` says which."""
+    (a result that still arrives is discarded). `outcome` says which. With `purge`, a
+    finished job is deleted instead."""
     record = _record(store, job_id)
+    if purge:
+        removed = store.delete(job_id)
+        if removed is None:
+            raise problem(409, f"plan {job_id} is {record.status}; cancel it before"
+                               " deleting it (DELETE without purge)")
+        return CancelResult(id=job_id, status=record.status, previous_status=record.status,
+                            outcome=f"deleted with its {removed} files")
     if record.status == "cancelled":
         return CancelResult(id=job_id, status="cancelled",
                             previous_status=record.cancel_requested_while or "cancelled",
@@ -261,8 +275,8 @@ def get_mission_file(job_id: str, filename: str, store: StoreDep) -> Response:
 @router.get("/{job_id}/plot.png", response_class=Response, responses={
     **_ERRORS, 200: {"content": {"image/png": {}}}}, summary="3-D view, map and convergence")
 def get_plot(job_id: str, store: StoreDep) -> Response:
-    _done_record(store, job_id)
-    return _file_response(store, job_id, "plot.png", download=False)
+    """Drawn on the first request and stored; later requests read it back."""
+    return Response(plot_png(store, _done_record(store, job_id)), media_type="image/png")
 
 
 @router.get("/{job_id}/plan.json", response_class=Response, responses={

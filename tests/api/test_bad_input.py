@@ -166,6 +166,11 @@ def test_bad_input_loses_nothing_stored(client, done_job):
                                   "..%5Cwin", ".hidden", "x" * 200])
 def test_scenario_name_traversal_is_refused(client, name):
     r = client.get(f"/scenarios/{name}")
+    if not r.request.url.path.startswith("/scenarios/"):
+        # the client resolved the dot segment ("/scenarios/.." is "/", the operator
+        # page): no traversal reached the server
+        assert r.headers["content-type"].startswith("text/html")
+        return
     assert r.status_code in (404, 422), (name, r.status_code, r.text)
 
 
