@@ -9,11 +9,13 @@
    C client threads each POST /plan, long-poll GET /plan/{id}?wait_s=30 until done,
    repeat (a 429 is retried after its Retry-After and counted, not an error).
 
-Both run the same job (the shared pipeline: plan, missions, verification, files) with
-the same workers. The machine is shared, so the two modes alternate in `--rounds`
+Both run the same job with the same workers: the shared pipeline (plan, missions,
+verification, files) without the figure, which the service draws only when
+GET /plan/{id}/plot.png first asks for it (a job's critical path is planning and
+export). The machine is shared, so the two modes alternate in `--rounds`
 rounds (plans/rounds each per round) and the totals are compared. Prints plans/s,
 p50/p99 latency (submit to done seen), errors, and the service's throughput as a
-fraction of the bare pool's (target >= 0.80, 0 errors).
+fraction of the bare pool's (target >= 0.90, 0 errors).
 """
 
 from __future__ import annotations
@@ -41,15 +43,17 @@ POLL_S = 0.05  # warm-up polling
 # service and the planners CPU on a small machine (measured: 20 such clients held the
 # service at ~0.6 of the bare pool on 2 cores); an operator UI should wait instead.
 LONG_POLL_S = 30.0
+TARGET_RATIO = 0.90
 
 
 def bare_job(scenario_json: str) -> tuple[str, int]:
-    """What a service worker does for a plan, minus the store: the pipeline and the
-    serialisation of its output back to the parent."""
+    """What a service worker does for a plan, minus the store: the pipeline (no figure:
+    the service draws it on demand) and the serialisation of its output back to the
+    parent."""
     from api.pipeline import run_pipeline
     from gcs_planner.scenario import parse_scenario
 
-    output = run_pipeline(parse_scenario(scenario_json))
+    output = run_pipeline(parse_scenario(scenario_json), plot=False)
     return output.result.model_dump_json(), sum(len(b) for b in output.files.values())
 
 
@@ -229,11 +233,11 @@ def main() -> int:
     print(row("bare-pool", bare_elapsed, bare))
     print(row("service", api_elapsed, api))
     ratio = (len(api.latencies) / api_elapsed) / (len(bare.latencies) / bare_elapsed)
-    print(f"service / bare-pool throughput: {ratio:.2f} (target >= 0.80);"
+    print(f"service / bare-pool throughput: {ratio:.2f} (target >= {TARGET_RATIO:.2f});"
           f" errors: {len(api.errors)} (target 0)")
     for error in (bare.errors + api.errors)[:5]:
         print("  error:", error)
-    return 0 if ratio >= 0.8 and not api.errors and not bare.errors else 1
+    return 0 if ratio >= TARGET_RATIO and not api.errors and not bare.errors else 1
 
 
 if __name__ == "__main__":

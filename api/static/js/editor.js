@@ -83,16 +83,18 @@ export class ScenarioEditor {
       const p = `fleet.${i}`;
       cell(`<span class="swatch" style="background:${colourOf(i)}"></span>`
         + input(`${p}.id`, `UAV ${i + 1} id`, "id"));
-      cell([0, 1, 2].map((k) => input(`${p}.start.${k}`, `UAV ${i + 1} start ${"xyz"[k]}`)).join(""));
-      cell([0, 1, 2].map((k) => input(`${p}.target.${k}`, `UAV ${i + 1} target ${"xyz"[k]}`)).join(""));
+      const point = (which, symbol) => `<div class="pt"><span aria-hidden="true">${symbol}</span>`
+        + [0, 1, 2].map((k) => input(`${p}.${which}.${k}`, `UAV ${i + 1} ${which} ${"xyz"[k]}`)).join("")
+        + "</div>";
+      cell(point("start", "▲") + point("target", "★"));
       cell([0, 1].map((k) => input(`${p}.speed_mps.${k}`, `UAV ${i + 1} speed ${k ? "max" : "min"}`)).join("–"));
       cell(input(`${p}.safe_height_m`, `UAV ${i + 1} safe height`));
-      const remove = cell(`<button type="button" class="link" aria-label="remove UAV ${i + 1}">remove</button>`);
+      const remove = cell(`<button type="button" class="link" aria-label="remove UAV ${i + 1}" title="remove">✕</button>`);
       remove.querySelector("button").addEventListener("click", () => this.removeUav(i));
       rows.push(tr);
       const err = document.createElement("tr");
       err.className = "err-row";
-      err.innerHTML = `<td colspan="6"><span class="field-error" data-error-for="${p}" role="alert"></span></td>`;
+      err.innerHTML = `<td colspan="5"><span class="field-error" data-error-for="${p}" role="alert"></span></td>`;
       rows.push(err);
     });
     this.body.replaceChildren(...rows);

@@ -11,7 +11,7 @@ import { clearResult, showResult } from "./result.js";
 import { Uploader } from "./upload.js";
 
 const $ = (sel) => document.querySelector(sel);
-const GRID = 97; // terrain grid nodes per side for the map and the 3-D surface
+const GRID = 121; // terrain grid nodes per side for the map and the 3-D surface
 
 const state = {
   config: null,

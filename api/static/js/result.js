@@ -37,7 +37,7 @@ export function showResult(job, paths) {
     : `<p class="infeasible">Not feasible:</p><ul>${v.reasons.map((x) => `<li>${esc(x)}</li>`).join("")}</ul>`;
   const checks = Object.fromEntries(v.uavs.map((u) => [u.uav_id, u]));
   const missions = Object.fromEntries(((paths && paths.uavs) || []).map((u) => [u.id, u.mission || {}]));
-  $("#uav-table tbody").replaceChildren(...r.uavs.map((u, i) => {
+  $("#uav-table tbody").replaceChildren(...r.uavs.flatMap((u, i) => {
     const c = checks[u.id] || {};
     const m = missions[u.id] || {};
     const faults = faultsOf(u.id, v.reasons);
@@ -50,8 +50,13 @@ export function showResult(job, paths) {
       + `<td class="num">${fmt(u.speed_mps, 2)}</td><td class="num">${fmt(u.arrival_s, 1)}</td>`
       + `<td class="num">${fmt(c.min_clearance_m, 1)}</td>`
       + `<td class="num">${m.loiter_s === undefined ? "–" : fmt(m.loiter_s, 1)}</td>`
-      + `<td>${faults.length ? `<ul class="small">${faults.map((f) => `<li>${esc(f)}</li>`).join("")}</ul>` : "none"}</td>`;
-    return tr;
+      + `<td class="${faults.length ? "infeasible" : "feasible"}">${faults.length ? `${faults.length} ✗` : "ok"}</td>`;
+    if (!faults.length) return [tr];
+    // the faults in words, under the UAV's row
+    const more = document.createElement("tr");
+    more.className = "faults";
+    more.innerHTML = `<td colspan="8"><ul class="small error">${faults.map((f) => `<li>${esc(f)}</li>`).join("")}</ul></td>`;
+    return [tr, more];
   }));
   const links = job.links;
   const dl = [];

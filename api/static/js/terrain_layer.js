@@ -1,7 +1,6 @@
-// The terrain the server renders from the scenario's terrain model (GET .../terrain):
+// The terrain the server computes from the scenario's terrain model (GET .../terrain):
 // shaded relief (hypsometric tint x hill shade) with contour lines, drawn on a canvas
-// above the map. Each grid cell is a quadrilateral between its four nodes' map
-// positions, so the local frame (azimuthal equidistant) lies exactly where the
+// above the map, placed through the local frame (azimuthal equidistant) where the
 // missions' latitudes and longitudes put it, on any base layer.
 
 // terrain colours by normalised height (0 lowest, 1 highest)
@@ -36,98 +35,101 @@ export function contourStep(range) {
   if (!(range > 0)) return 0;
   const raw = range / 12;
   const p = 10 ** Math.floor(Math.log10(raw));
-  for (const m of [1, 2, 2.5, 5, 10]) if (m * p >= raw) return m * p;
+  for (const m of [1, 2, 2.5, 5, 10]) if (m * p >= raw * 0.9) return m * p;
   return 10 * p;
 }
 
-// Cells' colours: the tint of the cell's mean height times a hill shade from the NW.
-function cellColours(grid) {
+// The relief as an image, one pixel per grid node (row j = y_km[j]): the tint of the
+// node's height times a hill shade lit from the north-west.
+function reliefImage(grid) {
   const { x_km: xs, y_km: ys, z_m: z, z_min_m: lo, z_max_m: hi } = grid;
   const nx = xs.length, ny = ys.length;
   const span = hi - lo || 1;
   const dx = (xs[nx - 1] - xs[0]) / (nx - 1) * 1000;
   const dy = (ys[ny - 1] - ys[0]) / (ny - 1) * 1000;
-  // light from azimuth 315 deg, 45 deg up; heights exaggerated so gentle relief shows
+  // heights exaggerated so that gentle relief shows: a 100 km square with 300 m hills
+  // is otherwise flat to the eye
   const extent = Math.max(dx * (nx - 1), dy * (ny - 1));
   const exaggeration = Math.min(50, Math.max(1, extent / span / 20));
-  const lx = -Math.SQRT1_2 * Math.SQRT1_2, ly = Math.SQRT1_2 * Math.SQRT1_2, lz = Math.SQRT1_2;
-  const out = new Array((nx - 1) * (ny - 1));
-  for (let j = 0; j < ny - 1; j++) {
-    for (let i = 0; i < nx - 1; i++) {
-      const a = z[j][i], b = z[j][i + 1], c = z[j + 1][i], d = z[j + 1][i + 1];
-      const gx = ((b + d) - (a + c)) / 2 / dx * exaggeration;
-      const gy = ((c + d) - (a + b)) / 2 / dy * exaggeration;
-      const norm = Math.hypot(gx, gy, 1);
-      const shade = Math.max(0, (-gx * lx - gy * ly + lz) / norm);
-      const [r, g, bl] = rampColour(((a + b + c + d) / 4 - lo) / span);
+  const lx = -0.5, ly = 0.5, lz = Math.SQRT1_2; // from azimuth 315 deg, 45 deg up
+  const canvas = document.createElement("canvas");
+  canvas.width = nx;
+  canvas.height = ny;
+  const ctx = canvas.getContext("2d");
+  const image = ctx.createImageData(nx, ny);
+  const px = image.data;
+  for (let j = 0; j < ny; j++) {
+    const jm = Math.max(0, j - 1), jp = Math.min(ny - 1, j + 1);
+    for (let i = 0; i < nx; i++) {
+      const im = Math.max(0, i - 1), ip = Math.min(nx - 1, i + 1);
+      const gx = (z[j][ip] - z[j][im]) / ((ip - im) * dx) * exaggeration;
+      const gy = (z[jp][i] - z[jm][i]) / ((jp - jm) * dy) * exaggeration;
+      const shade = Math.max(0, (-gx * lx - gy * ly + lz) / Math.hypot(gx, gy, 1));
+      const [r, g, b] = rampColour((z[j][i] - lo) / span);
       const k = 0.55 + 0.6 * shade;
-      out[j * (nx - 1) + i] = `rgb(${Math.min(255, r * k) | 0},${Math.min(255, g * k) | 0},${Math.min(255, bl * k) | 0})`;
+      const o = 4 * (j * nx + i);
+      px[o] = Math.min(255, r * k);
+      px[o + 1] = Math.min(255, g * k);
+      px[o + 2] = Math.min(255, b * k);
+      px[o + 3] = 255;
     }
   }
-  return out;
+  ctx.putImageData(image, 0, 0);
+  return canvas;
 }
 
-// Marching squares: contour segments in grid index space [[i0, j0, i1, j1], ...]
+// Marching squares: contour segments in grid index space, flat [i0, j0, i1, j1, ...]
 function contourSegments(grid, step) {
   const z = grid.z_m, ny = z.length, nx = z[0].length;
   const segs = [];
   if (!step) return segs;
   const first = Math.ceil(grid.z_min_m / step) * step;
-  for (let level = first; level < grid.z_max_m; level += step) {
-    for (let j = 0; j < ny - 1; j++) {
-      for (let i = 0; i < nx - 1; i++) {
-        const v = [z[j][i], z[j][i + 1], z[j + 1][i + 1], z[j + 1][i]];
-        const corners = [[i, j], [i + 1, j], [i + 1, j + 1], [i, j + 1]];
-        const pts = [];
-        for (let e = 0; e < 4; e++) {
-          const a = v[e], b = v[(e + 1) % 4];
-          if ((a < level) !== (b < level)) {
-            const u = (level - a) / (b - a);
-            const [ia, ja] = corners[e], [ib, jb] = corners[(e + 1) % 4];
-            pts.push([ia + u * (ib - ia), ja + u * (jb - ja)]);
-          }
-        }
-        if (pts.length === 2) segs.push([...pts[0], ...pts[1]]);
-        else if (pts.length === 4) segs.push([...pts[0], ...pts[1]], [...pts[2], ...pts[3]]);
+  const edge = (level, a, b, ia, ja, ib, jb, out) => {
+    if ((a < level) !== (b < level)) {
+      const u = (level - a) / (b - a);
+      out.push(ia + u * (ib - ia), ja + u * (jb - ja));
+    }
+  };
+  const pts = [];
+  for (let j = 0; j < ny - 1; j++) {
+    for (let i = 0; i < nx - 1; i++) {
+      const a = z[j][i], b = z[j][i + 1], c = z[j + 1][i + 1], d = z[j + 1][i];
+      const lo = Math.min(a, b, c, d), hi = Math.max(a, b, c, d);
+      for (let level = Math.max(first, Math.ceil(lo / step) * step); level < hi; level += step) {
+        pts.length = 0;
+        edge(level, a, b, i, j, i + 1, j, pts);
+        edge(level, b, c, i + 1, j, i + 1, j + 1, pts);
+        edge(level, c, d, i + 1, j + 1, i, j + 1, pts);
+        edge(level, d, a, i, j + 1, i, j, pts);
+        for (let k = 0; k + 3 < pts.length; k += 4) segs.push(pts[k], pts[k + 1], pts[k + 2], pts[k + 3]);
       }
     }
   }
   return segs;
 }
 
-// The nodes' latitudes and longitudes: exact (GeographicLib) on a mesh of at most
-// MESH x MESH nodes, bilinear in between. The projection is smooth: over a mesh cell
-// of a 100 km square the interpolation is off by metres, far below a screen pixel.
+// An exact (GeographicLib) mesh of at most MESH x MESH nodes over the grid; the relief
+// image is drawn one mesh cell at a time with the affine map of the cell's corners.
+// The projection is smooth: over a mesh cell of a 100 km square (3 km) the affine
+// approximation is off by metres at most, far below a screen pixel.
 const MESH = 33;
 
-function nodeLatLngs(grid, frame) {
+function exactMesh(grid, frame) {
   const xs = grid.x_km, ys = grid.y_km, nx = xs.length, ny = ys.length;
   const mx = Math.min(nx, MESH), my = Math.min(ny, MESH);
-  const exact = [];
+  const latlngs = [];
   for (let b = 0; b < my; b++) {
     const y = ys[0] + (ys[ny - 1] - ys[0]) * b / (my - 1);
-    for (let a = 0; a < mx; a++) exact.push(frame.toLatLon(xs[0] + (xs[nx - 1] - xs[0]) * a / (mx - 1), y));
+    for (let a = 0; a < mx; a++) latlngs.push(frame.toLatLon(xs[0] + (xs[nx - 1] - xs[0]) * a / (mx - 1), y));
   }
-  const out = new Array(nx * ny);
-  for (let j = 0; j < ny; j++) {
-    const fb = (ys[j] - ys[0]) / (ys[ny - 1] - ys[0]) * (my - 1);
-    const b = Math.min(my - 2, Math.floor(fb)), v = fb - b;
-    for (let i = 0; i < nx; i++) {
-      const fa = (xs[i] - xs[0]) / (xs[nx - 1] - xs[0]) * (mx - 1);
-      const a = Math.min(mx - 2, Math.floor(fa)), u = fa - a;
-      const p00 = exact[b * mx + a], p10 = exact[b * mx + a + 1];
-      const p01 = exact[(b + 1) * mx + a], p11 = exact[(b + 1) * mx + a + 1];
-      out[j * nx + i] = [0, 1].map((k) => (1 - u) * (1 - v) * p00[k] + u * (1 - v) * p10[k]
-        + (1 - u) * v * p01[k] + u * v * p11[k]);
-    }
-  }
-  return out;
+  return { mx, my, latlngs };
 }
 
 export function makeTerrainLayer(grid, frame, { opacity = 1 } = {}) {
   const nx = grid.x_km.length, ny = grid.y_km.length;
-  const latlngs = nodeLatLngs(grid, frame);
-  const colours = cellColours(grid);
+  const image = reliefImage(grid);
+  const mesh = exactMesh(grid, frame);
+  const { mx, my } = mesh;
   const step = contourStep(grid.z_max_m - grid.z_min_m);
   const segments = contourSegments(grid, step);
 
@@ -159,41 +161,48 @@ export function makeTerrainLayer(grid, frame, { opacity = 1 } = {}) {
       canvas.style.width = `${size.x}px`;
       canvas.style.height = `${size.y}px`;
       const ctx = canvas.getContext("2d");
-      ctx.setTransform(ratio, 0, 0, ratio, 0, 0);
-      const px = new Float64Array(nx * ny), py = new Float64Array(nx * ny);
-      for (let k = 0; k < latlngs.length; k++) {
-        const p = map.latLngToContainerPoint(latlngs[k]);
+      const px = new Float64Array(mx * my), py = new Float64Array(mx * my);
+      mesh.latlngs.forEach((ll, k) => {
+        const p = map.latLngToContainerPoint(ll);
         px[k] = p.x; py[k] = p.y;
-      }
-      ctx.lineWidth = 0.6;
-      for (let j = 0; j < ny - 1; j++) {
-        for (let i = 0; i < nx - 1; i++) {
-          const a = j * nx + i, b = a + 1, c = a + nx + 1, d = a + nx;
-          ctx.beginPath();
-          ctx.moveTo(px[a], py[a]); ctx.lineTo(px[b], py[b]);
-          ctx.lineTo(px[c], py[c]); ctx.lineTo(px[d], py[d]);
-          ctx.closePath();
-          ctx.fillStyle = ctx.strokeStyle = colours[j * (nx - 1) + i];
-          ctx.fill();
-          ctx.stroke();
+      });
+      // image pixel (i, j) is node (i, j): node coordinates run from pixel centre to centre
+      const sw = (nx - 1) / (mx - 1), sh = (ny - 1) / (my - 1);
+      ctx.imageSmoothingEnabled = true;
+      // each cell drawn with a margin of half a node on every side (source and
+      // destination alike, so it stays registered): neighbours overlap and no
+      // antialiased seam shows the background
+      const m = 0.5, mu = m / sw, mv = m / sh;
+      for (let b = 0; b < my - 1; b++) {
+        for (let a = 0; a < mx - 1; a++) {
+          const k00 = b * mx + a, k10 = k00 + 1, k01 = k00 + mx;
+          ctx.setTransform(ratio * (px[k10] - px[k00]), ratio * (py[k10] - py[k00]),
+            ratio * (px[k01] - px[k00]), ratio * (py[k01] - py[k00]),
+            ratio * px[k00], ratio * py[k00]);
+          ctx.drawImage(image, 0.5 + a * sw - m, 0.5 + b * sh - m, sw + 2 * m, sh + 2 * m,
+            -mu, -mv, 1 + 2 * mu, 1 + 2 * mv);
         }
       }
-      // contours: a point at fractional (i, j) is placed bilinearly between nodes
+      ctx.setTransform(ratio, 0, 0, ratio, 0, 0);
+      // contours: a point at fractional node (fi, fj) is placed bilinearly on the mesh
       const at = (fi, fj) => {
-        const i = Math.min(nx - 2, Math.floor(fi)), j = Math.min(ny - 2, Math.floor(fj));
-        const u = fi - i, v = fj - j;
-        const a = j * nx + i, b = a + 1, c = a + nx + 1, d = a + nx;
+        const fa = fi / sw, fb = fj / sh;
+        const a = Math.min(mx - 2, Math.floor(fa)), b = Math.min(my - 2, Math.floor(fb));
+        const u = fa - a, v = fb - b;
+        const k00 = b * mx + a, k10 = k00 + 1, k01 = k00 + mx, k11 = k01 + 1;
         return [
-          (1 - u) * (1 - v) * px[a] + u * (1 - v) * px[b] + u * v * px[c] + (1 - u) * v * px[d],
-          (1 - u) * (1 - v) * py[a] + u * (1 - v) * py[b] + u * v * py[c] + (1 - u) * v * py[d],
+          (1 - u) * (1 - v) * px[k00] + u * (1 - v) * px[k10] + (1 - u) * v * px[k01] + u * v * px[k11],
+          (1 - u) * (1 - v) * py[k00] + u * (1 - v) * py[k10] + (1 - u) * v * py[k01] + u * v * py[k11],
         ];
       };
       ctx.strokeStyle = "rgba(40, 30, 20, 0.45)";
       ctx.lineWidth = 0.8;
       ctx.beginPath();
-      for (const [i0, j0, i1, j1] of segments) {
-        const [x0, y0] = at(i0, j0), [x1, y1] = at(i1, j1);
-        ctx.moveTo(x0, y0); ctx.lineTo(x1, y1);
+      for (let k = 0; k < segments.length; k += 4) {
+        const [x0, y0] = at(segments[k], segments[k + 1]);
+        const [x1, y1] = at(segments[k + 2], segments[k + 3]);
+        ctx.moveTo(x0, y0);
+        ctx.lineTo(x1, y1);
       }
       ctx.stroke();
       canvas.style.visibility = "visible";

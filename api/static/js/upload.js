@@ -8,17 +8,35 @@ import { esc } from "./html.js";
 const $ = (sel) => document.querySelector(sel);
 let token = "";
 
-function words(r) {
+const STAGES = {
+  connect: "opening the link", heartbeat: "waiting for the vehicle's heartbeat",
+  clear: "clearing the old mission", counting: "announcing the mission", upload: "uploading",
+  readback: "reading the mission back", "read-back": "reading the mission back",
+  preflight: "checking the autopilot's speed limits",
+};
+const CODES = {
+  NO_HEARTBEAT: "the vehicle sent no heartbeat",
+  CONNECTION_FAILED: "the link could not be opened",
+  TIMEOUT: "the vehicle stopped answering",
+  INVALID_MISSION: "the mission was not sent: it is not valid for this vehicle",
+};
+
+// Words for one vehicle's upload result.
+export function words(uav, r) {
   if (r.accepted && r.verified && !r.error) {
     const warn = r.warnings && r.warnings.length ? ` Warnings: ${r.warnings.join("; ")}` : "";
     return { ok: true, text: `Verified: ${r.items} items uploaded and read back`
       + `${r.autopilot ? ` (${r.autopilot})` : ""} in ${r.elapsed_s.toFixed(1)} s.${warn}` };
   }
-  const where = r.stage ? ` while ${{ connect: "connecting", upload: "uploading",
-    "read-back": "reading the mission back", readback: "reading the mission back" }[r.stage] || r.stage}` : "";
-  const code = r.error_code ? ` The vehicle answered ${r.error_code}.` : "";
-  const accepted = r.accepted && !r.verified ? " The vehicle accepted the mission but the read-back differs." : "";
-  return { ok: false, text: `Failed${where}: ${r.error || "not verified"}.${code}${accepted}` };
+  const where = r.stage ? ` while ${STAGES[r.stage] || r.stage}` : "";
+  const code = r.error_code || "";
+  const why = code.startsWith("MAV_MISSION_") ? `the vehicle refused the mission (${code})`
+    : CODES[code] || (code ? code.toLowerCase().replaceAll("_", " ") : "");
+  // the uploader's message repeats "vehicle: stage: code: "; keep its detail
+  let detail = r.error || (r.accepted ? "the mission read back differs from the one sent" : "not verified");
+  const prefix = `${uav}: ${r.stage}: ${code}: `;
+  if (detail.startsWith(prefix)) detail = detail.slice(prefix.length);
+  return { ok: false, text: `Failed${where}: ${why ? `${why}. ` : ""}${detail}` };
 }
 
 export class Uploader {
@@ -91,7 +109,7 @@ export class Uploader {
       try {
         const answer = await postJSON(`/plan/${job.id}/upload`, { vehicles: { [uav]: name } },
           { headers: { Authorization: `Bearer ${token}` } });
-        const w = words(answer.results[uav]);
+        const w = words(uav, answer.results[uav]);
         cell.className = `upload-result ${w.ok ? "feasible" : "error"}`;
         cell.textContent = w.text;
       } catch (err) {
