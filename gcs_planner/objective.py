@@ -32,15 +32,22 @@ from gcs_planner.costs.coop import (
 from gcs_planner.costs.fuel import fuel_cost
 from gcs_planner.costs.height import height_cost
 from gcs_planner.costs.threat import DemThreatField, ThreatField, threat_field_for
+from gcs_planner.costs.turn import turn_cost
 from gcs_planner.encoding import PathEncoding
 from gcs_planner.scenario import Scenario
 from gcs_planner.terrain import TerrainSurface, terrain_for
+from gcs_planner.turns import turn_radius_m
 
 # m of eq. (8): samples per segment (the segment's end included, its start being
 # the previous segment's end).
 SAMPLES_PER_SEGMENT = 10
 # Safe heights below this are raised to it (eq. 7 divides by the safe height).
 MIN_SAFE_HEIGHT_M = 1.0
+# The latest arrival of a UAV that may hold without limit (a window open above):
+# finite, so that two open windows overlap (cost 0) instead of giving inf / inf.
+OPEN_WINDOW_S = 1e9
+# Rows of PathCosts.terms.
+TERM_ROWS = 9
 
 
 @functools.lru_cache(maxsize=64)
@@ -55,9 +62,11 @@ def _row_starts(u: int, n: int) -> np.ndarray:
 class PathCosts:
     """Per-path results of candidates, U UAVs x N candidates.
 
-    terms (8, U, N): the normalised terms of eq. (4) fuel, angle, height, threat,
-    their weighted sum `base` (w1..w4), the 3-D length in m and the time window
-    [lo_s, hi_s]; track (3, U, N, P+1): the path at equal arc-length fractions (m);
+    terms (9, U, N): the normalised terms of eq. (4) fuel, angle, height, threat,
+    their weighted sum `base` (w1..w4, and the turn term with w2), the 3-D length in
+    m, the time window [lo_s, hi_s] (hi_s with the UAV's longest hold added, open
+    above when unlimited) and the turn term (costs/turn.py); track (3, U, N, P+1):
+    the path at equal arc-length fractions (m);
     near_end (U, N, P): pieces of the track near a shared target.
     """
 
@@ -73,6 +82,7 @@ class PathCosts:
     length_m = property(lambda self: self.terms[5])
     lo_s = property(lambda self: self.terms[6])
     hi_s = property(lambda self: self.terms[7])
+    turn = property(lambda self: self.terms[8])
 
     def take(self, index: np.ndarray) -> PathCosts:
         """The candidates index (U, M) of each UAV: PathCosts of shape (U, M)."""
@@ -80,7 +90,8 @@ class PathCosts:
         flat = (index + _row_starts(u, n)).reshape(-1)
         shape = index.shape
         return PathCosts(
-            self.terms.reshape(8, u * n).take(flat, axis=1).reshape((8,) + shape),
+            self.terms.reshape(TERM_ROWS, u * n).take(flat, axis=1)
+            .reshape((TERM_ROWS,) + shape),
             self.track.reshape(3, u * n, -1).take(flat, axis=1).reshape((3,) + shape + (-1,)),
             self.near_end.reshape(u * n, -1).take(flat, axis=0).reshape(shape + (-1,)))
 
@@ -128,6 +139,8 @@ class FleetObjective:
     shared_target_radius_m: float
     shares_target: np.ndarray  # (U, U) targets within shared_target_radius_m
     separation_pieces: int
+    turn_radius_m: np.ndarray  # (U,) the tightest turn at vmax (0: may stop and turn)
+    hold_s: np.ndarray  # (U, 1) longest hold added to the window (OPEN_WINDOW_S: no limit)
 
     def __post_init__(self) -> None:
         m, p = self.samples_per_segment, self.separation_pieces
@@ -152,6 +165,9 @@ class FleetObjective:
             # (2, U, 1): L / vmax, L / vmin (the time window) in one product.
             "_inv_speeds": np.stack([1.0 / self.vmax_mps, 1.0 / self.vmin_mps])[:, :, None],
         }
+        # Scalars: whether the turn term and the holds do anything (skipped if not).
+        object.__setattr__(self, "_turns", bool(np.any(self.turn_radius_m > 0.0)))
+        object.__setattr__(self, "_holds", bool(np.any(self.hold_s > 0.0)))
         for name, value in derived.items():
             value.setflags(write=False)
             object.__setattr__(self, name, value)
@@ -210,7 +226,13 @@ class FleetObjective:
         tgt = enc.targets.copy()
         tgt[:, :2] *= 1000.0
         shares = np.linalg.norm(tgt[:, None] - tgt[None], axis=2) <= limits.shared_target_radius_m
-        for arr in (safe, speeds, straight, margin, shares):
+        radius = turn_radius_m(speeds[:, 1], scenario.bank_limit_deg())
+        if scenario.planner.coop == "hold-aware":
+            hold = np.minimum(np.array(scenario.hold_limits_s(), dtype=np.float64),
+                              OPEN_WINDOW_S)[:, None]
+        else:  # the windows as printed: [L / vmax, L / vmin]
+            hold = np.zeros((len(safe), 1))
+        for arr in (safe, speeds, straight, margin, shares, radius, hold):
             arr.setflags(write=False)
         return cls(
             encoding=enc, terrain=terrain, threat_field=threat_field_for(terrain),
@@ -223,6 +245,7 @@ class FleetObjective:
             min_clearance_m=limits.min_clearance_m, min_separation_m=limits.min_separation_m,
             shared_target_radius_m=limits.shared_target_radius_m, shares_target=shares,
             separation_pieces=max(SEPARATION_PIECES, 3 * (k + 1)),
+            turn_radius_m=radius, hold_s=hold,
         )
 
     # -- shapes -------------------------------------------------------------------
@@ -276,7 +299,7 @@ class FleetObjective:
         ground2 = sq[0] + sq[1]
         ground_m = np.sqrt(ground2)
         seg_len = np.sqrt(ground2 + sq[2])
-        terms = np.empty((8, u, n))
+        terms = np.empty((TERM_ROWS, u, n))
         length_m = terms[5]
         seg_len.sum(axis=-1, out=length_m)
 
@@ -306,7 +329,14 @@ class FleetObjective:
         terms[3] = field.penetration_of_features(feats, ds_km, u * n, s, m).reshape(u, n)
 
         np.matmul(self._weights4, terms[:4].reshape(4, u * n), out=terms[4].reshape(u * n))
+        if self._turns:
+            terms[8] = turn_cost(seg[0], seg[1], ground_m, self.turn_radius_m)
+            terms[4] += self.weights[1] * terms[8]
+        else:
+            terms[8] = 0.0
         np.multiply(length_m, self._inv_speeds, out=terms[6:8])
+        if self._holds:
+            terms[7] += self.hold_s
         track = arc_resample(p, seg_len, self.separation_pieces)
         # A piece is near the target when the path left after its middle is within
         # the radius (the distance along the path bounds the straight one).

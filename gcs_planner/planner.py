@@ -14,6 +14,7 @@ import numpy as np
 
 from gcs_planner.objective import FleetObjective
 from gcs_planner.optimizers import OPTIMIZERS
+from gcs_planner.repair import repair_paths
 from gcs_planner.result import CostTerms, FlightTrack, PlanResult, UAVPlan
 from gcs_planner.scenario import ALGORITHMS, Scenario
 from gcs_planner.verification import verify_tracks
@@ -32,15 +33,23 @@ def common_arrival_time(lo_s: np.ndarray, hi_s: np.ndarray
     return start, ((start, end) if start <= end else None)
 
 
-def tracks_at_speed(ids: list[str], paths: np.ndarray, speed_mps: np.ndarray
-                    ) -> list[FlightTrack]:
-    """Timed tracks of paths (U, M, 3) flown at constant speeds (U,) from t = 0."""
+def tracks_at_speed(ids: list[str], paths: np.ndarray, speed_mps: np.ndarray,
+                    hold_s: np.ndarray | None = None) -> list[FlightTrack]:
+    """Timed tracks of paths (U, M, 3) flown at constant speeds (U,) from t = 0.
+
+    hold_s (U,): seconds a UAV holds at P1 (the first vertex after the takeoff leg),
+    a repeated vertex in its track (the export holds at the end of the climb)."""
     tracks = []
-    for uid, path, v in zip(ids, paths, speed_mps, strict=True):
+    holds = np.zeros(len(ids)) if hold_s is None else hold_s
+    for uid, path, v, hold in zip(ids, paths, speed_mps, holds, strict=True):
         d = np.diff(path, axis=0)
         d[:, :2] *= 1000.0
         t = np.concatenate([[0.0], np.cumsum(np.linalg.norm(d, axis=1)) / v])
-        tracks.append(FlightTrack(uav_id=uid, points_km=path.copy(), times_s=t,
+        pts = path.copy()
+        if hold > 0.0:
+            pts = np.insert(pts, 1, pts[1], axis=0)
+            t = np.concatenate([t[:2], t[1:] + hold])
+        tracks.append(FlightTrack(uav_id=uid, points_km=pts, times_s=t,
                                   cruise_start_index=1))
     return tracks
 
@@ -64,32 +73,47 @@ def solve(scenario: Scenario, *, algorithm: str | None = None, seed: int | None 
                                       np.random.default_rng(seed))
     run = optimizer.run(progress)
     paths = objective.decode(run.best_x[:, None, :])[:, 0]  # (U, K+2, 3)
-    costs = run.costs
+    costs, coop, total = run.costs, run.coop, run.cost
+    # The repair pass (gcs_planner/repair.py); the repaired paths are scored again.
+    repaired, repairs = repair_paths(scenario, paths, objective.vmax_mps, objective.terrain)
+    if repairs:
+        paths = repaired
+        costs = objective.path_costs_of(paths[:, None])
+        coop = objective.coop(costs, costs)[:, 0]
+        total = objective.total(costs, coop[:, None])[:, 0]
     length = costs.length_m[:, 0]
-    lo, hi = costs.lo_s[:, 0], costs.hi_s[:, 0]
-    t_star, window = common_arrival_time(lo, hi)
+    # The flying windows [L / vmax, L / vmin] (sec. 3.3) and their intersection; T*
+    # is chosen in the windows opened above by each UAV's longest hold.
+    lo, hi = length / objective.vmax_mps, length / objective.vmin_mps
+    _, window = common_arrival_time(lo, hi)
+    holds_max = np.array(scenario.hold_limits_s(), dtype=np.float64)
+    t_star, _ = common_arrival_time(lo, hi + holds_max)
     speed = np.clip(length / t_star, objective.vmin_mps, objective.vmax_mps)
-    arrival = length / speed
+    # An early UAV flies its slowest and holds the rest (as the export does).
+    hold = np.minimum(np.maximum(t_star - length / speed, 0.0), holds_max)
+    hold[hold < 1e-9] = 0.0
+    arrival = length / speed + hold
     ids = [u.id for u in scenario.fleet]
-    verification = verify_tracks(scenario, tracks_at_speed(ids, paths, speed))
+    verification = verify_tracks(scenario, tracks_at_speed(ids, paths, speed, hold))
 
     uavs = []
     for i, uid in enumerate(ids):
         terms = CostTerms(
             fuel=float(costs.fuel[i, 0]), angle=float(costs.angle[i, 0]),
             height=float(costs.height[i, 0]), threat=float(costs.threat[i, 0]),
-            coop=float(run.coop[i]), total=float(run.cost[i]),
+            coop=float(coop[i]), turn=float(costs.turn[i, 0]), total=float(total[i]),
         )
         uavs.append(UAVPlan(
             id=uid, waypoints_km=[tuple(float(c) for c in p) for p in paths[i]],
             length_m=float(length[i]), time_window_s=(float(lo[i]), float(hi[i])),
-            speed_mps=float(speed[i]), arrival_s=float(arrival[i]), costs=terms,
+            speed_mps=float(speed[i]), arrival_s=float(arrival[i]), hold_s=float(hold[i]),
+            costs=terms,
             convergence=[float(c) for c in run.convergence[:, i]],
         ))
     return PlanResult(
         scenario=scenario.name, algorithm=algorithm, seed=seed,
         iterations=settings.iterations, population=settings.population,
-        evaluations=run.evaluations, cost=float(run.cost.sum()), uavs=uavs,
+        evaluations=run.evaluations, cost=float(total.sum()), uavs=uavs, repairs=repairs,
         common_window_s=window, arrival_time_s=t_star,
         convergence=[float(c) for c in run.fleet_convergence],
         verification=verification, elapsed_s=time.perf_counter() - started,

@@ -37,8 +37,8 @@ class FlightTrack:
 
 
 class CostTerms(_Frozen):
-    """Normalised terms of eq. (4) for one UAV's path (before the weights), and the
-    weighted total J."""
+    """Normalised terms of eq. (4) for one UAV's path (before the weights), the turn
+    term (weighted with w2, docs/model.md "Turns") and the weighted total J."""
 
     fuel: float
     angle: float
@@ -46,6 +46,7 @@ class CostTerms(_Frozen):
     threat: float
     coop: float
     total: float
+    turn: float = 0.0
 
 
 class UAVVerification(_Frozen):
@@ -59,6 +60,9 @@ class UAVVerification(_Frozen):
     max_dive_deg: float
     inside_bounds: bool
     safe_height_m: float
+    # The tightest corner: the tangent length its turn needs at the bank limit over
+    # what its legs give (<= 1 flyable; 0 without corners or a bank limit).
+    max_turn_need: float = 0.0
 
 
 class FleetVerification(_Frozen):
@@ -80,6 +84,7 @@ class UAVPlan(_Frozen):
     time_window_s: tuple[float, float]  # [L / vmax, L / vmin]
     speed_mps: float  # L / T*
     arrival_s: float
+    hold_s: float = 0.0  # held at P1 (the export: at the end of the climb) to meet T*
     costs: CostTerms
     convergence: list[float]  # this UAV's best J after each iteration
 
@@ -97,4 +102,6 @@ class PlanResult(_Frozen):
     arrival_time_s: float  # T*
     convergence: list[float]  # fleet cost after each iteration
     verification: FleetVerification
+    # What the repair pass after the optimizer changed (gcs_planner/repair.py), per UAV.
+    repairs: list[str] = []
     elapsed_s: float

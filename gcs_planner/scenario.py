@@ -220,6 +220,9 @@ class UAV(_Strict):
     target: PointIn
     speed_mps: Point2
     safe_height_m: Annotated[Num, Field(ge=0.0)]
+    # Longest hold (loiter after takeoff) this UAV may fly to meet the common arrival
+    # time; None: the mission's max_hold_s. 0: it may not hold.
+    max_hold_s: Annotated[Num, Field(ge=0.0, le=86400.0)] | None = None
 
     @field_validator("id")
     @classmethod
@@ -273,6 +276,10 @@ class PlannerSettings(_Strict):
     waypoints: Annotated[StrictInt, Field(ge=1, le=100)] = 10
     seed: Annotated[StrictInt, Field(ge=0, le=2**63 - 1)] = 0
     weights: Weights = PAPER_WEIGHTS
+    # Time cooperation, eq. (11)-(12): "hold-aware" opens the window of every UAV that
+    # may hold (it can always arrive later), so no UAV lengthens its path to lose time;
+    # "paper" scores the windows [L / vmax, L / vmin] as printed (Table 4).
+    coop: Literal["hold-aware", "paper"] = "hold-aware"
 
 
 VehicleType = Literal["fixed_wing", "multirotor"]
@@ -295,6 +302,9 @@ class MissionSettings(_Strict):
     # points_per_leg points a leg, clearance re-verified (mission_export/smoothing.py).
     smoothing: Literal["none", "spline"] = "none"
     points_per_leg: Annotated[StrictInt, Field(ge=1, le=20)] = 4
+    # Longest hold a UAV may fly (window_gap "loiter"); None: no limit. A UAV's own
+    # max_hold_s overrides it.
+    max_hold_s: Annotated[Num, Field(ge=0.0, le=86400.0)] | None = None
 
 
 class Limits(_Strict):
@@ -316,6 +326,9 @@ class Limits(_Strict):
     shared_target_radius_m: Annotated[Num, Field(ge=0.0, le=100000.0)] = 2000.0
     # Largest allowed difference between the UAVs' arrival times.
     max_arrival_spread_s: Annotated[Num, Field(ge=0.0, le=3600.0)] = 5.0
+    # Bank limit of the turns (fixed wing: R = v^2 / (g tan(bank))); None: the vehicle
+    # type's profile's (gcs_planner.vehicles; multirotors stop and turn).
+    max_bank_deg: Annotated[Num, Field(gt=0.0, lt=90.0)] | None = None
 
 
 class Scenario(_Strict):
@@ -339,6 +352,19 @@ class Scenario(_Strict):
         from gcs_planner.geography import resolve_geography
 
         return resolve_geography(data, info.context or {})
+
+    def bank_limit_deg(self) -> float | None:
+        """The turns' bank limit (None: the vehicle may stop and turn)."""
+        from gcs_planner.turns import bank_limit_deg
+
+        return bank_limit_deg(self.mission.vehicle_type, self.limits.max_bank_deg)
+
+    def hold_limits_s(self) -> list[float]:
+        """Per UAV, the longest hold it may fly (inf: no limit; 0: none)."""
+        if self.mission.window_gap != "loiter":
+            return [0.0] * len(self.fleet)
+        fleet_cap = math.inf if self.mission.max_hold_s is None else self.mission.max_hold_s
+        return [fleet_cap if u.max_hold_s is None else float(u.max_hold_s) for u in self.fleet]
 
     @model_validator(mode="after")
     def _fleet_consistent(self) -> Scenario:
@@ -392,6 +418,11 @@ class Scenario(_Strict):
                     )
             if uav.start[:2] == uav.target[:2]:
                 raise ValueError(f"fleet.{i} ({uav.id}): start and target have the same x, y")
+        from gcs_planner.admission import input_problems  # it needs the whole scenario
+
+        problems = input_problems(self, model)
+        if problems:
+            raise ValueError("\n".join(problems))
         return self
 
 

@@ -61,6 +61,9 @@ class VehicleProfile:
         1.0 and 0.0 for ground-speed control.
     residual_s: arrival-time uncertainty left after this model (measured spread of a
         modelled SITL flight for fixed wing; an estimate for multirotor).
+    bank_limit_deg: the bank of its tightest turn (ArduPlane ROLL_LIMIT_DEG), giving
+        the minimum turn radius v^2 / (g tan(bank)) (gcs_planner.turns); None: it
+        may stop and turn (multirotor). A scenario's limits.max_bank_deg overrides it.
     """
 
     vehicle_type: Literal["fixed_wing", "multirotor"]
@@ -78,6 +81,20 @@ class VehicleProfile:
     tas_ratio: float
     tas_ratio_per_m: float
     residual_s: float
+    bank_limit_deg: float | None = None
+
+    def min_turn_radius_m(self, speed_mps: np.ndarray | float) -> np.ndarray:
+        """The tightest turn (m) at true airspeeds speed_mps (0: stops and turns)."""
+        from gcs_planner.turns import turn_radius_m
+
+        return turn_radius_m(speed_mps, self.bank_limit_deg)
+
+    def takeoff_gradient(self) -> float | None:
+        """Height gained over ground run in the first measured takeoff (None: vertical)."""
+        if not self.takeoff_table:
+            return None
+        first = self.takeoff_table[0]
+        return first.alt_m / first.distance_m
 
     def tas_ratio_at(self, alt_amsl_m: np.ndarray | float) -> np.ndarray:
         """Ground speed over commanded speed at the given altitudes AMSL (any shape)."""
@@ -122,6 +139,7 @@ FIXED_WING = VehicleProfile(
     tas_ratio=1.07,
     tas_ratio_per_m=0.002 / 50.0,
     residual_s=1.0,  # the modelled SITL flight arrived 0.9 s apart
+    bank_limit_deg=45.0,  # ArduPlane's ROLL_LIMIT_DEG default
 )
 
 MULTIROTOR = VehicleProfile(

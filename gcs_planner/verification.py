@@ -24,12 +24,16 @@ import numpy as np
 from gcs_planner.result import FleetVerification, FlightTrack, UAVVerification
 from gcs_planner.scenario import GROUND_TOLERANCE_M, Scenario
 from gcs_planner.terrain import TerrainCoverageError, TerrainSurface, terrain_for
+from gcs_planner.turns import allowed_radius_m, need_ratio, polyline_corners, turn_radius_m
 
 SAMPLE_SPACING_M = 100.0  # SPEC: "sampled every <= 100 m"
 # Separation: time-grid pieces short enough that the shared-target exemption (judged
 # at each piece's midpoint) is accurate to a few tens of metres.
 SEPARATION_STEP_M = 50.0
 BOUNDS_TOLERANCE = 1e-6
+# A corner may need this much more room than its legs give (rounding of the
+# exported positions, ~1 cm) before it counts as too tight.
+TURN_TOLERANCE = 1e-3
 
 
 def _to_metres(points_km: np.ndarray) -> np.ndarray:
@@ -75,6 +79,40 @@ def _check_track(track: FlightTrack) -> None:
     if not 0 <= track.cruise_start_index < len(pts):
         raise ValueError(f"track {track.uav_id}: cruise_start_index "
                          f"{track.cruise_start_index} is not a vertex index (0..{len(pts) - 1})")
+
+
+def turn_check(track: FlightTrack, bank_deg: float | None) -> tuple[float, list[str]]:
+    """The tightest corner of the cruise (from cruise_start_index on): the room it
+    needs over the room its legs give (<= 1 flyable, gcs_planner.turns) and a reason
+    per corner tighter than the bank limit allows at the speed flown there (the
+    faster of its two legs)."""
+    if bank_deg is None:
+        return 0.0, []
+    c = track.cruise_start_index
+    pts = np.asarray(track.points_km, dtype=np.float64)
+    times = np.asarray(track.times_s, dtype=np.float64)
+    vertex, tan_half, half_leg = polyline_corners(pts[c:])
+    if vertex.size == 0:
+        return 0.0, []
+    d = np.linalg.norm(np.diff(_to_metres(pts[c:]), axis=0), axis=1)
+    dt = np.diff(times[c:])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        leg_speed = np.where(dt > 0.0, d / dt, 0.0)
+    # the legs before and after each corner (holds, zero-length legs, skipped)
+    moving = np.flatnonzero(d >= 1e-3)
+    after = np.searchsorted(moving, vertex)
+    speed = np.maximum(leg_speed[moving[after - 1]], leg_speed[moving[after]])
+    radius = turn_radius_m(speed, bank_deg)
+    need = need_ratio(tan_half, half_leg, radius)
+    reasons = []
+    for k in np.flatnonzero(need > 1.0 + TURN_TOLERANCE):
+        theta = float(np.degrees(2.0 * np.arctan(tan_half[k])))
+        allowed = float(allowed_radius_m(tan_half[k], half_leg[k]))
+        reasons.append(
+            f"{track.uav_id}: the {theta:.0f} deg turn at {_fmt_point(pts[c + vertex[k]])} "
+            f"needs a radius of {radius[k]:.0f} m at {speed[k]:.1f} m/s and "
+            f"{bank_deg:g} deg bank; its legs allow {allowed:.0f} m")
+    return float(need.max()), reasons
 
 
 def verify_uav(scenario: Scenario, terrain: TerrainSurface, track: FlightTrack,
@@ -140,11 +178,14 @@ def verify_uav(scenario: Scenario, terrain: TerrainSurface, track: FlightTrack,
         reasons.append(f"{uid}: leaves the bounds at {_fmt_point(p)} (x_km {list(b.x_km)}, "
                        f"y_km {list(b.y_km)}, z_m {list(b.z_m)})")
 
+    turn_need, why = turn_check(track, scenario.bank_limit_deg())
+    reasons.extend(why)
+
     result = UAVVerification(
         uav_id=uid, samples=len(samples), min_clearance_m=min_clearance,
         min_clearance_at_km=tuple(float(v) for v in samples[i_min]),
         max_climb_deg=max_climb, max_dive_deg=max_dive, inside_bounds=not outside.any(),
-        safe_height_m=safe_height_m,
+        safe_height_m=safe_height_m, max_turn_need=turn_need,
     )
     return result, reasons
 

@@ -115,7 +115,9 @@ def _takeoff(ctx: BuildContext, uav: UAV, home: np.ndarray, first: np.ndarray
     end = home.copy()
     alt = lo
     for _ in range(4):  # the ground under the end of the climb depends on where it is
-        want = uav.safe_height_m + TAKEOFF_MARGIN_M + float(ctx.ground(end[0], end[1])) - home[2]
+        # the safe height as the planner takes it: at least the minimum clearance
+        safe = max(uav.safe_height_m, ctx.scenario.limits.min_clearance_m)
+        want = safe + TAKEOFF_MARGIN_M + float(ctx.ground(end[0], end[1])) - home[2]
         alt = float(np.clip(want, lo, hi))
         _, dist_m = p.takeoff(alt)
         end = np.array([*(home[:2] + bearing * dist_m / 1000.0), home[2] + alt])

@@ -189,19 +189,21 @@ def test_infeasible_plan_writes_files_prints_reasons_and_exits_3(tmp_path, capsy
     assert (out / "uav1.waypoints").exists()
 
 
-def test_windows_that_cannot_meet_exit_3_and_write_nothing(tmp_path, capsys):
+def test_windows_that_cannot_meet_exit_2_and_write_nothing(tmp_path, capsys):
     doc = json.loads(CASE1.read_text())
     doc["planner"]["iterations"] = 10
-    # uav2 needs >= 130 km / 2 m/s = 65000 s; uav1 cannot make a path inside the
-    # 100 km box long enough to take that long at >= 100 m/s
-    doc["fleet"][0]["speed_mps"] = [100, 150]
-    doc["fleet"][1]["speed_mps"] = [1, 2]
+    # uav2 needs >= 123 km / 9 m/s = 13700 s; uav1 cannot make a path inside its
+    # corridor long enough to take that long at >= 90 m/s, and may not hold
+    doc["fleet"][0]["speed_mps"] = [90, 100]
+    doc["fleet"][1]["speed_mps"] = [8, 9]
     doc["mission"] = {"window_gap": "refuse"}
     path = tmp_path / "gap.json"
     path.write_text(json.dumps(doc))
     out = tmp_path / "out"
-    assert main(["plan", str(path), "--out", str(out)]) == 3
-    assert "time windows do not meet" in capsys.readouterr().err
+    assert main(["plan", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "the time windows cannot meet: uav2 arrives no earlier than" in err
+    assert "uav1 no later than" in err and "no hold" in err
     assert not out.exists()
 
 

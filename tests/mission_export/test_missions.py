@@ -1,14 +1,16 @@
 """Synchronised missions: item layout, frames, end actions, timing read back from the
 files, terrain clearance of the flown polyline, window gaps, bad input."""
 
+import dataclasses
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from gcs_planner.scenario import load_scenario, parse_scenario
+from gcs_planner.scenario import ScenarioError, load_scenario, parse_scenario
 from gcs_planner.terrain import TerrainModel
+from gcs_planner.vehicles import FIXED_WING
 from mission_export import items as mi
 from mission_export.files import write_mission_files
 from mission_export.missions import (
@@ -173,6 +175,8 @@ def multirotor_scenario(window_gap="loiter", slow_last=False):
                        "window_gap": window_gap}
     data["bounds"] = {"x_km": [0, 10], "y_km": [0, 10], "z_m": [0, 500]}
     data["terrain"]["peaks"] = []
+    # a copter's clearance: its targets at 30 m lie ~28 m above this terrain
+    data["limits"] = {**data["limits"], "min_clearance_m": 15.0}
     data["fleet"] = [
         {"id": "a", "start": [1, 1, 0], "target": [6, 2, 30], "speed_mps": [5, 15],
          "safe_height_m": 20},
@@ -223,9 +227,15 @@ def test_window_gap_refused_with_numbers():
 
 
 def test_speed_outside_vehicle_limits_refused():
-    sc = scenario("paper-case1", vehicle_type="multirotor")
-    with pytest.raises(MissionBuildError, match=r"outside the multirotor limits \[0.5, 20.0\]"):
-        build_missions(sc, hand_paths(sc))
+    # refused when the scenario is read (HTTP 422 / exit 2), with the numbers ...
+    with pytest.raises(ScenarioError, match=r"fleet.0.speed_mps \(uav1\) \[40, 60\] m/s: a "
+                       r"multirotor is commanded \[0.5, 20\] m/s speed"):
+        scenario("paper-case1", vehicle_type="multirotor")
+    # ... and by the export too, for a profile of its own
+    sc = scenario("paper-case1")
+    slow = dataclasses.replace(FIXED_WING, speed_limits_mps=(8.0, 30.0))
+    with pytest.raises(MissionBuildError, match=r"outside the fixed_wing limits \[8.0, 30.0\]"):
+        build_missions(sc, hand_paths(sc), profile=slow)
 
 
 def test_bad_paths_refused():

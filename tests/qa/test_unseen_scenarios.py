@@ -97,20 +97,22 @@ def test_schedule_and_verification_are_consistent(planned):
     assert not any("takeoff climb" in r for r in ver.reasons)
 
 
-def test_a_climb_up_a_steep_slope_is_infeasible(capsys, tmp_path):
-    status = main(["plan", str(DATA / "uphill-start.json"), "--out", str(tmp_path / "o"),
-                   "--no-plot"])
-    assert status == 3
-    doc = json.loads((tmp_path / "o" / "plan.json").read_text())
-    assert not doc["verification"]["feasible"]
-    assert any("uphill: the takeoff climb passes" in r for r in doc["verification"]["reasons"])
-
-
-def test_windows_that_cannot_meet_are_refused_with_the_numbers(capsys, tmp_path):
+def test_a_launch_up_a_steep_slope_is_refused_at_input(capsys, tmp_path):
+    # the start sits on a 600 m peak's flank rising ~19 deg towards the target: no
+    # launch bearing the first waypoint can give out-climbs it (exit 2, nothing written)
     out = tmp_path / "o"
-    assert main(["plan", str(DATA / "gap-refuse.json"), "--out", str(out), "--no-plot"]) == 3
+    assert main(["plan", str(DATA / "uphill-start.json"), "--out", str(out), "--no-plot"]) == 2
     err = capsys.readouterr().err
-    assert "time windows do not meet" in err and "short" in err and "long" in err
+    assert "fleet.0.start (uphill)" in err and "faster than a fixed-wing takeoff climbs" in err
+    assert not out.exists()
+
+
+def test_windows_that_cannot_meet_are_refused_at_input_with_the_numbers(capsys, tmp_path):
+    out = tmp_path / "o"
+    assert main(["plan", str(DATA / "gap-refuse.json"), "--out", str(out), "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    assert "time windows cannot meet" in err and "short" in err and "long" in err
+    assert "125.3 km straight at 51 m/s" in err and 'window_gap "refuse"' in err
     assert not out.exists()
 
 

@@ -1,0 +1,186 @@
+"""The deterministic repair pass after the optimizer (docs/model.md "Repair").
+
+The objective scores clearance at the waypoints and the threat at m samples a
+segment; the verification samples every <= 100 m. A plan can therefore miss the
+minimum clearance between two waypoints by a metre, or keep a corner a little
+tighter than the bank limit allows: failures a small, local change removes. Per
+UAV, in this order:
+
+1. Turns: a vertex whose turn needs more room than its legs give (at vmax, the
+   objective's radius) moves towards the midpoint of its neighbours, just far
+   enough (bisection), keeping its height above the terrain.
+2. Clearance: every cruise segment (P1 on; the first leg is the takeoff's) is
+   sampled as the verification samples it; a segment whose lowest sample is below
+   the minimum clearance (plus LIFT_MARGIN_M) lifts its waypoints by the shortfall
+   (the last one, before the fixed target, by the shortfall over its share).
+3. Climb/dive: the lifts are propagated so that no cruise segment climbs or dives
+   beyond its limit (lifting only: the smallest such lift, two passes), clipped to
+   the bounds. Steps 2-3 repeat until nothing is short (at most LIFT_ROUNDS).
+
+Pure numpy on the path: the same path gives the same repair.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gcs_planner.scenario import Scenario
+from gcs_planner.terrain import TerrainCoverageError, TerrainSurface, terrain_for
+from gcs_planner.turns import corner_tangents, need_ratio, turn_radius_m
+from gcs_planner.verification import SAMPLE_SPACING_M
+
+# Clearance the lift aims above the minimum: the export rounds positions to 1e-7 deg
+# (~1 cm) and re-samples terrain-following legs; a metre covers both.
+LIFT_MARGIN_M = 1.0
+LIFT_ROUNDS = 8
+# A repaired turn uses at most this share of the room its legs give (the objective
+# scores turns free up to 0.9; the verification allows 1).
+TURN_TARGET = 0.95
+TURN_BISECTIONS = 12
+TURN_SWEEPS = 3
+# Climb/dive limits are kept with this share of margin (the export's rounding).
+ANGLE_MARGIN = 0.995
+
+
+def _legs(pts_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    d = np.diff(pts_m[:, :2], axis=0)
+    return d[:, 0], d[:, 1], np.hypot(d[:, 0], d[:, 1])
+
+
+def _needs(pts_km: np.ndarray, radius_m: float) -> np.ndarray:
+    """Need ratio of the interior vertices 1..M-2 of a path (M, 3) km."""
+    pts_m = pts_km * np.array([1000.0, 1000.0, 1.0])
+    dx, dy, g = _legs(pts_m)
+    tan_half, half = corner_tangents(dx, dy, g)
+    return need_ratio(tan_half, half, radius_m)
+
+
+def _need_if_moved(pts: np.ndarray, k: int, lam: float, radius_m: float) -> float:
+    """The worst need ratio of vertices k-1..k+1 with vertex k moved the share lam of
+    the way to its neighbours' midpoint."""
+    trial = pts.copy()
+    mid = 0.5 * (pts[k - 1, :2] + pts[k + 1, :2])
+    trial[k, :2] = pts[k, :2] + lam * (mid - pts[k, :2])
+    return float(_needs(trial, radius_m)[max(k - 2, 0):min(k + 1, len(pts) - 2)].max())
+
+
+def smooth_turns(pts_km: np.ndarray, radius_m: float, terrain: TerrainSurface
+                 ) -> tuple[np.ndarray, list[int]]:
+    """Step 1 on one path (M, 3): the path and the vertices moved."""
+    pts = pts_km.copy()
+    moved: set[int] = set()
+    if radius_m <= 0.0 or len(pts) < 3:
+        return pts, []
+    for _ in range(TURN_SWEEPS):
+        order = np.argsort(-_needs(pts, radius_m), kind="stable") + 1
+        for k in (int(j) for j in order):
+            now = float(_needs(pts, radius_m)[k - 1])
+            if now <= TURN_TARGET:
+                continue
+            full = _need_if_moved(pts, k, 1.0, radius_m)
+            if full > TURN_TARGET and full >= now:
+                continue  # the neighbours' own turns are the problem
+            lo, hi = 0.0, 1.0
+            for _ in range(TURN_BISECTIONS):
+                lam = 0.5 * (lo + hi)
+                if _need_if_moved(pts, k, lam, radius_m) <= TURN_TARGET:
+                    hi = lam
+                else:
+                    lo = lam
+            agl = pts[k, 2] - float(terrain.height(pts[k, 0], pts[k, 1]))
+            mid = 0.5 * (pts[k - 1, :2] + pts[k + 1, :2])
+            pts[k, :2] = pts[k, :2] + hi * (mid - pts[k, :2])
+            pts[k, 2] = float(terrain.height(pts[k, 0], pts[k, 1])) + agl
+            moved.add(k)
+        if _needs(pts, radius_m).max() <= TURN_TARGET:
+            break
+    return pts, sorted(moved)
+
+
+def _clearance_lift(pts: np.ndarray, terrain: TerrainSurface, floor_m: float) -> np.ndarray:
+    """Step 2: how much to lift each vertex (M,) so that every cruise segment's
+    samples clear floor_m (vertex 0, the start, and the target are fixed)."""
+    m = len(pts)
+    lift = np.zeros(m)
+    for k in range(1, m - 1):
+        a, b = pts[k], pts[k + 1]
+        ground_m = 1000.0 * float(np.hypot(*(b[:2] - a[:2])))
+        n = max(int(math.ceil(math.hypot(ground_m, b[2] - a[2]) / SAMPLE_SPACING_M)), 1)
+        f = np.arange(n + 1) / n
+        xy = a[:2] + f[:, None] * (b[:2] - a[:2])
+        z = a[2] + f * (b[2] - a[2])
+        short = floor_m - (z - terrain.height(xy[:, 0], xy[:, 1]))
+        if short.max() <= 0.0:
+            continue
+        if k + 1 == m - 1:  # the target is fixed: lifting P_k raises sample f by (1 - f)
+            share = 1.0 - f
+            ok = share > 1e-6
+            need = float(np.max(np.where(ok, short / np.where(ok, share, 1.0), 0.0)))
+            lift[k] = max(lift[k], need)
+        else:
+            lift[k] = max(lift[k], float(short.max()))
+            lift[k + 1] = max(lift[k + 1], float(short.max()))
+    return lift
+
+
+def _angle_envelope(pts: np.ndarray, climb_rad: float, dive_rad: float) -> np.ndarray:
+    """Step 3: the smallest z >= pts' z (M,) keeping the cruise segments (1..M-2)
+    within the climb and dive limits, start and target fixed."""
+    z = pts[:, 2].copy()
+    g = 1000.0 * np.hypot(*np.diff(pts[:, :2], axis=0).T)
+    up, down = math.tan(climb_rad) * ANGLE_MARGIN, math.tan(dive_rad) * ANGLE_MARGIN
+    m = len(z)
+    for _ in range(2):
+        for k in range(m - 2, 0, -1):  # a climb into k+1 lifts k
+            z[k] = max(z[k], z[k + 1] - up * g[k])
+        for k in range(1, m - 2):  # a dive from k lifts k+1
+            z[k + 1] = max(z[k + 1], z[k] - down * g[k])
+    return z
+
+
+def repair_path(scenario: Scenario, terrain: TerrainSurface, pts_km: np.ndarray,
+                radius_m: float) -> tuple[np.ndarray, list[str]]:
+    """The repaired path (M, 3) and what was changed, one line a step."""
+    limits = scenario.limits
+    pts, moved = smooth_turns(np.asarray(pts_km, dtype=np.float64), radius_m, terrain)
+    notes = []
+    if moved:
+        notes.append(f"smoothed the turns at waypoints {', '.join(f'P{k}' for k in moved)}")
+    floor = limits.min_clearance_m + LIFT_MARGIN_M
+    before = pts[:, 2].copy()
+    z_hi = scenario.bounds.z_m[1]
+    for _ in range(LIFT_ROUNDS):
+        lift = _clearance_lift(pts, terrain, floor)
+        if not lift.any():
+            break
+        pts[:, 2] += lift
+        pts[1:-1, 2] = np.minimum(_angle_envelope(pts, math.radians(limits.max_climb_deg),
+                                                  math.radians(limits.max_dive_deg))[1:-1],
+                                  z_hi)
+    raised = pts[:, 2] - before
+    if np.any(raised > 1e-9):
+        k = int(np.argmax(raised))
+        notes.append(f"lifted {int(np.sum(raised > 1e-9))} waypoint(s) for clearance, "
+                     f"at most {raised[k]:.1f} m (P{k})")
+    return pts, notes
+
+
+def repair_paths(scenario: Scenario, paths_km: np.ndarray, vmax_mps: np.ndarray,
+                 terrain: TerrainSurface | None = None) -> tuple[np.ndarray, list[str]]:
+    """Repair every UAV's path, paths_km (U, M, 3): (paths, notes naming the UAVs).
+    terrain: the scenario's (terrain_for) if the caller has it. A path that leaves a
+    DEM's coverage is left to the verification, which names the point."""
+    terrain = terrain_for(scenario) if terrain is None else terrain
+    radius = turn_radius_m(vmax_mps, scenario.bank_limit_deg())
+    out = np.array(paths_km, dtype=np.float64)
+    notes = []
+    for i, uav in enumerate(scenario.fleet):
+        try:
+            fixed, why = repair_path(scenario, terrain, out[i], float(radius[i]))
+        except TerrainCoverageError:
+            continue
+        out[i] = fixed
+        notes.extend(f"{uav.id}: {n}" for n in why)
+    return out, notes
