@@ -37,6 +37,7 @@ from gcs_planner.encoding import PathEncoding
 from gcs_planner.scenario import Scenario
 from gcs_planner.terrain import TerrainSurface, terrain_for
 from gcs_planner.turns import turn_radius_m
+from gcs_planner.vehicles import profile_for
 
 # m of eq. (8): samples per segment (the segment's end included, its start being
 # the previous segment's end).
@@ -48,6 +49,12 @@ MIN_SAFE_HEIGHT_M = 1.0
 OPEN_WINDOW_S = 1e9
 # Rows of PathCosts.terms.
 TERM_ROWS = 9
+# The takeoff climb ends (and a hold is flown) this far along the first leg at most
+# (the export refuses a takeoff run longer than 0.8 of the first leg).
+HOLD_RUN_MAX_FRACTION = 0.8
+# The export's takeoff ends this far above the safe height (mission_export's
+# TAKEOFF_MARGIN_M): where the hold is, through the profile's takeoff run.
+TAKEOFF_MARGIN_M = 10.0
 
 
 @functools.lru_cache(maxsize=64)
@@ -141,6 +148,7 @@ class FleetObjective:
     separation_pieces: int
     turn_radius_m: np.ndarray  # (U,) the tightest turn at vmax (0: may stop and turn)
     hold_s: np.ndarray  # (U, 1) longest hold added to the window (OPEN_WINDOW_S: no limit)
+    hold_run_m: np.ndarray  # (U,) ground run of the takeoff climb, where a hold is flown
 
     def __post_init__(self) -> None:
         m, p = self.samples_per_segment, self.separation_pieces
@@ -175,6 +183,9 @@ class FleetObjective:
         # (their constant row is set once). Per objective: an objective is one run's.
         object.__setattr__(self, "_feature_buffers", {})
         object.__setattr__(self, "_closest_memo", [])
+        # T* of the last reference fleet scored against (coop): where the UAVs that
+        # hold are at each moment depends on it (0: not known yet, no holds modelled).
+        object.__setattr__(self, "_t_star", [0.0])
 
     def _references_closest(self, ref_track: np.ndarray) -> np.ndarray:
         """`references_closest_m(ref_track)` (U, U), remembered for the last
@@ -232,7 +243,11 @@ class FleetObjective:
                               OPEN_WINDOW_S)[:, None]
         else:  # the windows as printed: [L / vmax, L / vmin]
             hold = np.zeros((len(safe), 1))
-        for arr in (safe, speeds, straight, margin, shares, radius, hold):
+        profile = profile_for(scenario.mission.vehicle_type)
+        lo_alt, hi_alt = profile.takeoff_alt_range_m
+        run = np.array([profile.takeoff(float(np.clip(h + TAKEOFF_MARGIN_M, lo_alt, hi_alt)))[1]
+                        for h in safe])
+        for arr in (safe, speeds, straight, margin, shares, radius, hold, run):
             arr.setflags(write=False)
         return cls(
             encoding=enc, terrain=terrain, threat_field=threat_field_for(terrain),
@@ -245,7 +260,7 @@ class FleetObjective:
             min_clearance_m=limits.min_clearance_m, min_separation_m=limits.min_separation_m,
             shared_target_radius_m=limits.shared_target_radius_m, shares_target=shares,
             separation_pieces=max(SEPARATION_PIECES, 3 * (k + 1)),
-            turn_radius_m=radius, hold_s=hold,
+            turn_radius_m=radius, hold_s=hold, hold_run_m=run,
         )
 
     # -- shapes -------------------------------------------------------------------
@@ -337,10 +352,33 @@ class FleetObjective:
         np.multiply(length_m, self._inv_speeds, out=terms[6:8])
         if self._holds:
             terms[7] += self.hold_s
-        track = arc_resample(p, seg_len, self.separation_pieces)
+        t_star = self._t_star[0]
+        if self._holds and t_star > 0.0:
+            # A UAV that must lose time holds at the end of its takeoff climb (E, the
+            # takeoff run along the first leg) for T* - L / vmin, then flies at vmin:
+            # at equal time steps it is at equal fractions of its path with the hold
+            # put in at E as a segment of length vmin * hold that goes nowhere
+            # (docs/model.md "Holds").
+            held = np.multiply(self.vmin_mps[:, None], np.minimum(
+                t_star - length_m / self.vmin_mps[:, None], self.hold_s))
+            np.maximum(held, 0.0, out=held)
+            f = np.minimum(self.hold_run_m[:, None] / np.maximum(ground_m[..., 0], 1e-9),
+                           HOLD_RUN_MAX_FRACTION)  # (U, N)
+            end = p[..., :1] + f[..., None] * (p[..., 1:2] - p[..., :1])
+            first = f * seg_len[..., 0]
+            track = arc_resample(
+                np.concatenate([p[..., :1], end, end, p[..., 1:]], axis=-1),
+                np.concatenate([first[..., None], held[..., None],
+                                (seg_len[..., 0] - first)[..., None], seg_len[..., 1:]],
+                               axis=-1),
+                self.separation_pieces)
+            flown = length_m + held
+        else:
+            track = arc_resample(p, seg_len, self.separation_pieces)
+            flown = length_m
         # A piece is near the target when the path left after its middle is within
         # the radius (the distance along the path bounds the straight one).
-        near_end = length_m[:, :, None] <= self._near_length_m
+        near_end = flown[:, :, None] <= self._near_length_m
         return PathCosts(terms, track, near_end)
 
     def coop(self, costs: PathCosts, reference: PathCosts | None = None,
@@ -365,6 +403,8 @@ class FleetObjective:
                 terms, track, near = (reference.terms[:, idx, ref_index],
                                       reference.track[:, idx, ref_index],
                                       reference.near_end[idx, ref_index])
+            if self._holds:  # T* of this reference fleet, for the next tracks
+                self._t_star[0] = float(terms[6].max())
             timing = coop_cost(costs.lo_s, costs.hi_s, terms[6], terms[7])
             timing += separation_against(costs.track, costs.near_end, track, near,
                                          self.shares_target, self.min_separation_m,

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from gcs_planner.objective import FleetObjective
+from gcs_planner.objective import HOLD_RUN_MAX_FRACTION, FleetObjective
 from gcs_planner.optimizers import OPTIMIZERS
 from gcs_planner.repair import repair_paths
 from gcs_planner.result import CostTerms, FlightTrack, PlanResult, UAVPlan
@@ -34,23 +34,31 @@ def common_arrival_time(lo_s: np.ndarray, hi_s: np.ndarray
 
 
 def tracks_at_speed(ids: list[str], paths: np.ndarray, speed_mps: np.ndarray,
-                    hold_s: np.ndarray | None = None) -> list[FlightTrack]:
+                    hold_s: np.ndarray | None = None, hold_run_m: np.ndarray | None = None
+                    ) -> list[FlightTrack]:
     """Timed tracks of paths (U, M, 3) flown at constant speeds (U,) from t = 0.
 
-    hold_s (U,): seconds a UAV holds at P1 (the first vertex after the takeoff leg),
-    a repeated vertex in its track (the export holds at the end of the climb)."""
+    hold_s (U,): seconds a UAV holds, hold_run_m (U,) this far along its first leg
+    (the end of the takeoff climb, where the export holds; 0 if not given): a
+    repeated vertex in its track."""
     tracks = []
-    holds = np.zeros(len(ids)) if hold_s is None else hold_s
-    for uid, path, v, hold in zip(ids, paths, speed_mps, holds, strict=True):
-        d = np.diff(path, axis=0)
+    u = len(ids)
+    holds = np.zeros(u) if hold_s is None else hold_s
+    runs = np.zeros(u) if hold_run_m is None else hold_run_m
+    for uid, path, v, hold, run in zip(ids, paths, speed_mps, holds, runs, strict=True):
+        pts, cruise = path.copy(), 1
+        if hold > 0.0:
+            first_m = 1000.0 * float(np.hypot(*(path[1, :2] - path[0, :2])))
+            f = min(run / max(first_m, 1e-9), HOLD_RUN_MAX_FRACTION)
+            end = path[0] + f * (path[1] - path[0])
+            pts, cruise = np.insert(pts, 1, [end, end], axis=0), 3
+        d = np.diff(pts, axis=0)
         d[:, :2] *= 1000.0
         t = np.concatenate([[0.0], np.cumsum(np.linalg.norm(d, axis=1)) / v])
-        pts = path.copy()
         if hold > 0.0:
-            pts = np.insert(pts, 1, pts[1], axis=0)
-            t = np.concatenate([t[:2], t[1:] + hold])
+            t[2:] += hold
         tracks.append(FlightTrack(uav_id=uid, points_km=pts, times_s=t,
-                                  cruise_start_index=1))
+                                  cruise_start_index=cruise))
     return tracks
 
 
@@ -94,7 +102,8 @@ def solve(scenario: Scenario, *, algorithm: str | None = None, seed: int | None 
     hold[hold < 1e-9] = 0.0
     arrival = length / speed + hold
     ids = [u.id for u in scenario.fleet]
-    verification = verify_tracks(scenario, tracks_at_speed(ids, paths, speed, hold))
+    verification = verify_tracks(scenario, tracks_at_speed(ids, paths, speed, hold,
+                                                           objective.hold_run_m))
 
     uavs = []
     for i, uid in enumerate(ids):

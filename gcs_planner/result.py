@@ -84,7 +84,7 @@ class UAVPlan(_Frozen):
     time_window_s: tuple[float, float]  # [L / vmax, L / vmin]
     speed_mps: float  # L / T*
     arrival_s: float
-    hold_s: float = 0.0  # held at P1 (the export: at the end of the climb) to meet T*
+    hold_s: float = 0.0  # held before flying (the export: at the end of the climb) to meet T*
     costs: CostTerms
     convergence: list[float]  # this UAV's best J after each iteration
 

@@ -66,3 +66,24 @@ def test_a_uav_that_must_lose_time_holds_instead_of_zigzagging():
 def test_holds_are_deterministic():
     a, b = solve(_zigzag_repro()), solve(_zigzag_repro())
     assert a.model_dump(exclude={"elapsed_s"}) == b.model_dump(exclude={"elapsed_s"})
+
+
+def test_the_separation_term_sees_a_holding_uav_where_it_holds():
+    # under T* the short UAV waits ~2100 s at the end of its takeoff run: its
+    # resampled track (equal time steps) stays there for most of the pieces
+    sc = _zigzag_repro()
+    obj = FleetObjective.from_scenario(sc, waypoints=1)
+    path = np.array([[[3, 3, 0], [10, 6, 60], [20, 10, 70]]], dtype=float)
+    path = np.concatenate([path, [[[3, 10, 0], [50, 50, 60], [95, 95, 70]]]])[:, None]
+    straight = obj.path_costs_of(path)
+    obj._t_star[0] = 2500.0  # as coop() sets it from the reference fleet
+    held = obj.path_costs_of(path)
+    run_m = obj.hold_run_m[0]
+    first = np.array([7000.0, 3000.0]) / np.hypot(7000.0, 3000.0)
+    end = np.array([3000.0, 3000.0]) + run_m * first
+    track = held.track[:2, 0, 0]  # (2, P+1) x, y in m
+    at_end = np.all(np.abs(track - end[:, None]) < 1e-6, axis=0)
+    # hold 2500 - 18.8 km / 50 m/s = 2124 s of 2500: ~85 % of the time steps
+    assert 0.8 < at_end.mean() < 0.9
+    # the long UAV (no hold) is unchanged
+    np.testing.assert_allclose(held.track[:, 1], straight.track[:, 1])
