@@ -3,8 +3,8 @@
 - `GET /`: the page (static files of `api/static`, served under `/static`).
 - `GET /config`: what the page needs of the settings (tile layer, vehicle names).
 - `POST /terrain`, `GET /plan/{id}/terrain`: the terrain height on a grid of the
-  bounds, from whatever terrain model the scenario has (gcs_planner's terrain height),
-  for the page's relief map and 3-D surface.
+  bounds, from whatever terrain model the scenario has (`gcs_planner.terrain.terrain_for`:
+  analytic or a DEM), for the page's relief map and 3-D surface.
 - `GET /plan/{id}/paths`: per UAV the planned waypoints, the flown track and what its
   mission commands; `GET /plan/{id}/scenario`: the scenario as submitted.
 - `GET /plan/{id}/events`: server-sent events with the job's status and progress.
@@ -28,14 +28,14 @@ from api.routes.plans import MAX_WAIT_S, SCENARIO_EXAMPLES, _done_record, _recor
 from api.schemas import PageConfig, PlanPaths, Problem, TerrainGrid, UAVPaths
 from api.store import JobStore
 from gcs_planner.scenario import Algorithm, Scenario, parse_scenario
-from gcs_planner.terrain import terrain_height
+from gcs_planner.terrain import terrain_for
 
 STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
 DEFAULT_GRID = 121
 MAX_GRID = 401
 # An event stream ends after this long (the browser's EventSource reconnects), so an
 # abandoned connection never holds the server, and a restart never waits on it.
-STREAM_S = 55.0
+STREAM_S = 25.0
 STREAM_POLL_S = 0.5  # progress is written at most 5 times a second; 2 reads a second
 HEARTBEAT_S = 15.0
 
@@ -63,7 +63,7 @@ def terrain_grid(scenario: Scenario, n: int) -> TerrainGrid:
     x = np.linspace(*scenario.bounds.x_km, n)
     y = np.linspace(*scenario.bounds.y_km, n)
     xx, yy = np.meshgrid(x, y)
-    z = np.asarray(terrain_height(scenario.terrain, xx, yy), dtype=np.float64)
+    z = np.asarray(terrain_for(scenario).height(xx, yy), dtype=np.float64)
     return TerrainGrid(x_km=x.round(6).tolist(), y_km=y.round(6).tolist(),
                        z_m=z.round(2).tolist(), z_min_m=float(z.min()), z_max_m=float(z.max()))
 

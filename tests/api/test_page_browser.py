@@ -286,3 +286,52 @@ def test_readable_at_tablet_width(page, server):
     assert not overflow, "the page scrolls sideways at tablet width"
     shot(page, "tablet")
 
+
+
+def test_cancel_a_running_plan_and_reopen_a_finished_one(page, server, capsys):
+    open_page(page, server)
+    load_case1(page)
+    page.click("#tab-run")
+    page.fill("#iterations", "5000")  # long enough to be cancelled while it runs
+    page.click("#run")
+    page.wait_for_function("/^Running: iteration [1-9]/.test("
+                           "document.querySelector('#run-status').textContent)", timeout=WAIT_MS)
+    assert page.is_enabled("#cancel") and not page.is_enabled("#run")
+    page.click("#cancel")
+    page.wait_for_function("document.querySelector('#run-status').textContent"
+                           ".startsWith('Cancelled: stopped')", timeout=WAIT_MS)
+    assert page.is_enabled("#run") and not page.is_enabled("#cancel")
+
+    # a finished job opened by its address: its paths and table without planning again
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        job = submit(client, small_case1())
+        wait_for(client, job, {"done"})
+    page.goto("about:blank")  # a fresh load, not a hash change in the same page
+    t0 = time.perf_counter()
+    page.goto(f"{server.url}/#plan={job}")
+    page.wait_for_function("document.querySelectorAll('path.uav-path').length === 3",
+                           timeout=WAIT_MS)
+    seconds = time.perf_counter() - t0
+    with capsys.disabled():
+        print(f"\n[browser] open page at #plan=<done job> -> 3 paths on screen: {seconds:.2f} s")
+    assert page.locator("#uav-table tbody tr:not(.faults)").count() == 3
+    assert page.input_value('[data-path="fleet.2.id"]') == "uav3"  # its scenario, editable
+
+
+@pytest.fixture
+def tiled_server(tmp_path):
+    # a "tile server" on the service itself: any PNG it serves will do for the wiring
+    settings = Settings(database=tmp_path / "jobs.sqlite3", workers=1, queue_size=2,
+                        tile_url="/static/vendor/leaflet/images/layers.png?z={z}&x={x}&y={y}",
+                        tile_attribution="test tiles")
+    with LiveServer(create_app(settings)) as live:
+        yield live
+
+
+def test_a_configured_tile_layer_is_drawn_under_the_relief(page, tiled_server):
+    open_page(page, tiled_server)
+    load_case1(page)
+    page.wait_for_selector("img.leaflet-tile-loaded", timeout=WAIT_MS)
+    assert "test tiles" in page.inner_text(".leaflet-control-attribution")
+    opacity = page.evaluate("getComputedStyle(document.querySelector('.terrain-canvas')).opacity")
+    assert float(opacity) < 1  # the relief lets the tiles show through

@@ -16,7 +16,7 @@ from api.app import create_app
 from api.settings import Settings
 from api.store import JobStore
 from gcs_planner.scenario import parse_scenario
-from gcs_planner.terrain import terrain_height
+from gcs_planner.terrain import terrain_for
 from tests.api.conftest import (
     CASE1,
     ROOT,
@@ -137,7 +137,7 @@ def test_terrain_grid_is_the_scenarios_terrain_model(client):
     assert z.shape == (11, 11)
     scenario = parse_scenario(CASE1)
     xx, yy = np.meshgrid(grid["x_km"], grid["y_km"])  # rows south to north
-    np.testing.assert_allclose(z, terrain_height(scenario.terrain, xx, yy), atol=0.01)
+    np.testing.assert_allclose(z, terrain_for(scenario).height(xx, yy), atol=0.01)
     assert grid["z_max_m"] == pytest.approx(z.max(), abs=0.01)
     # the highest node is next to Table 1's 300 m peak at (50, 45)
     j, i = np.unravel_index(z.argmax(), z.shape)

@@ -269,6 +269,12 @@ async function finish(id) {
     $("#run-status").textContent = "Failed.";
     message($("#run-errors"), `The plan failed: ${job.error}`);
   } else if (job.status === "cancelled") {
+    // a running job's worker stops at its next iteration: wait a little for that outcome
+    for (let k = 0; k < 20 && job.cancel && job.cancel.outcome.startsWith("stopping"); k++) {
+      $("#run-status").textContent = `Cancelled: ${job.cancel.outcome}`;
+      await new Promise((r) => setTimeout(r, 250));
+      try { job = await getJSON(`/plan/${id}`); } catch { break; }
+    }
     $("#run-status").textContent = `Cancelled: ${job.cancel ? job.cancel.outcome : ""}`;
   }
   historyView.refresh();
@@ -279,7 +285,7 @@ async function cancel() {
   if (!id) return;
   try {
     const answer = await del(`/plan/${id}`);
-    $("#run-status").textContent = `Cancelling: ${answer.outcome}`;
+    if (!$("#cancel").disabled) $("#run-status").textContent = `Cancelling: ${answer.outcome}`;
   } catch (err) {
     message($("#run-errors"), describe(err));
   }
@@ -375,7 +381,12 @@ async function health() {
 }
 
 async function start() {
-  const [config, scenarios] = await Promise.all([getJSON("/config"), getJSON("/scenarios")]);
+  const [config, scenarios] = await Promise.all([getJSON("/config"),
+    getJSON("/scenarios").catch((err) => {
+      // the page still works with a scenario file and the history
+      message($("#scenario-error"), `The bundled scenarios cannot be listed: ${describe(err)}`);
+      return { data: [] };
+    })]);
   state.config = config;
   mapView = new MapView($("#map"), $("#cursor"), $("#legend"), config);
   mapView.onMove = (i, which, xy) => editor.movePoint(i, which, xy);
@@ -395,8 +406,13 @@ async function start() {
   window.addEventListener("resize", () => resize($("#plot3d"), $("#conv-uav"), $("#conv-fleet")));
   health();
   setInterval(health, 15000);
-  const m = /^#plan=([0-9a-f]{32})$/.exec(location.hash);
-  if (m) await openJob(m[1]);
+  const planInAddress = () => /^#plan=([0-9a-f]{32})$/.exec(location.hash)?.[1];
+  // an address with #plan=<id> (a bookmark, a link, back/forward) opens that job
+  window.addEventListener("hashchange", () => {
+    const id = planInAddress();
+    if (id && id !== state.job?.id) openJob(id);
+  });
+  if (planInAddress()) await openJob(planInAddress());
   document.body.dataset.ready = "true";
 }
 
