@@ -5,6 +5,7 @@
 - `POST /terrain`, `GET /plan/{id}/terrain`: the terrain height on a grid of the
   bounds, from whatever terrain model the scenario has (`gcs_planner.terrain.terrain_for`:
   analytic or a DEM), for the page's relief map and 3-D surface.
+- `POST /scenarios/validate`: the scenario as the service plans it (local points).
 - `GET /plan/{id}/paths`: per UAV the planned waypoints, the flown track and what its
   mission commands; `GET /plan/{id}/scenario`: the scenario as submitted.
 - `GET /plan/{id}/events`: server-sent events with the job's status and progress.
@@ -76,6 +77,17 @@ def scenario_terrain(
 ) -> TerrainGrid:
     """For a scenario being edited (not submitted yet)."""
     return terrain_grid(scenario, n)
+
+
+@router.post("/scenarios/validate", responses={422: {"model": Problem}},
+             summary="A scenario as the service plans it")
+def validate_scenario(
+    scenario: Annotated[Scenario, Body(openapi_examples=SCENARIO_EXAMPLES)],
+) -> dict:
+    """The validated scenario: geodetic starts and targets made local, a derived origin
+    and bounds filled in, defaults written out; 422 like `POST /plan`. The page edits
+    this form."""
+    return scenario.model_dump(mode="json")
 
 
 def _scenario_of(store: JobStore, job_id: str) -> Scenario:

@@ -256,3 +256,25 @@ def test_history_delete_of_a_running_job_is_409_until_cancelled(tmp_path):
         assert c.delete(f"/plan/{job}").json()["status"] == "cancelled"
         assert c.delete(f"/plan/{job}", params={"purge": "true"}).status_code == 200
         assert c.get(f"/plan/{job}").status_code == 404
+
+
+def test_validate_gives_the_scenario_the_service_plans(client):
+    r = client.post("/scenarios/validate", json=CASE1)
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body == parse_scenario(CASE1).model_dump(mode="json")
+    assert body["limits"] and body["mission"]["vehicle_type"] == "fixed_wing"  # defaults
+    bad = json.loads(json.dumps(CASE1))
+    bad["fleet"][0]["speed_mps"] = [60, 40]
+    r = client.post("/scenarios/validate", json=bad)
+    assert r.status_code == 422
+    assert r.json()["errors"] == ["fleet.0.speed_mps: vmin 60.0 m/s is greater than vmax 40.0 m/s"]
+    # a geodetic start comes back local (what the page's table edits)
+    geo = json.loads(json.dumps(CASE1))
+    geo["fleet"][0]["start"] = {"lat_deg": CASE1["origin"]["lat_deg"],
+                                "lon_deg": CASE1["origin"]["lon_deg"], "alt_m": 0,
+                                "alt_ref": "agl"}
+    r = client.post("/scenarios/validate", json=geo)
+    assert r.status_code == 200, r.text
+    start = r.json()["fleet"][0]["start"]
+    assert len(start) == 3 and abs(start[0]) < 1e-6 and abs(start[1]) < 1e-6

@@ -83,9 +83,15 @@ export class ScenarioEditor {
       const p = `fleet.${i}`;
       cell(`<span class="swatch" style="background:${colourOf(i)}"></span>`
         + input(`${p}.id`, `UAV ${i + 1} id`, "id"));
-      const point = (which, symbol) => `<div class="pt"><span aria-hidden="true">${symbol}</span>`
-        + [0, 1, 2].map((k) => input(`${p}.${which}.${k}`, `UAV ${i + 1} ${which} ${"xyz"[k]}`)).join("")
-        + "</div>";
+      const point = (which, symbol) => {
+        const pt = uav[which];
+        const head = `<div class="pt"><span aria-hidden="true">${symbol}</span>`;
+        if (!Array.isArray(pt)) { // geodetic, in a file the service has not taken yet
+          return `${head}<span data-path="${p}.${which}" class="small">${esc(JSON.stringify(pt))}</span></div>`;
+        }
+        return head + [0, 1, 2].map((k) => input(`${p}.${which}.${k}`, `UAV ${i + 1} ${which} ${"xyz"[k]}`)).join("")
+          + "</div>";
+      };
       cell(point("start", "▲") + point("target", "★"));
       cell([0, 1].map((k) => input(`${p}.speed_mps.${k}`, `UAV ${i + 1} speed ${k ? "max" : "min"}`)).join("–"));
       cell(input(`${p}.safe_height_m`, `UAV ${i + 1} safe height`));

@@ -110,8 +110,18 @@ function setTerrain(scenario, grid) {
   mapView.setTerrain(state.frame, grid);
 }
 
-async function loadScenario(scenario) {
+async function loadScenario(raw) {
   message($("#scenario-error"), "");
+  // the form the service plans: geodetic starts and targets made local, defaults filled
+  let scenario;
+  try {
+    scenario = await postJSON("/scenarios/validate", raw);
+  } catch (err) {
+    editor.load(raw);
+    mapView.setPaths(null);
+    showApiErrors(err, $("#scenario-error"));
+    return;
+  }
   editor.load(scenario);
   const planner = scenario.planner || {};
   $("#algorithm").value = planner.algorithm || "mp-cgwo";
