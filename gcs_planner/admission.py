@@ -10,8 +10,8 @@ message gives the numbers:
 - a fixed-wing start on ground rising faster than a takeoff climbs in every
   direction it could launch towards its first waypoint;
 - time windows that cannot meet even with the holds allowed: one UAV's earliest
-  possible arrival (its straight line at vmax) after another's latest (the longest
-  path its corridor allows at vmin, plus its longest hold).
+  possible arrival (its straight line at vmax) after another's latest (the widest
+  detour the planner gives a path to lose time, at vmin, plus its longest hold).
 """
 
 from __future__ import annotations
@@ -116,22 +116,20 @@ def _takeoff_problems(scenario: Scenario, terrain: TerrainSurface) -> list[str]:
 
 
 def _path_length_bound_m(scenario: Scenario) -> np.ndarray:
-    """(U,) the longest path the encoding can produce within the climb/dive limits:
-    per leg the widest cross-track swing between its stations' offset bounds, the
-    along-track spacing, and the steepest allowed angle."""
-    from gcs_planner.encoding import PathEncoding
+    """(U,) the longest path a UAV is given to lose time without holding: the widest
+    smooth detour of the repair pass (repair.longest_detour_m), with the climb/dive
+    limits' steepest angle. (A path padded with zig-zags could be longer; the
+    planner does not pad one: docs/model.md "Holds".)"""
+    from gcs_planner.repair import longest_detour_m
 
-    enc = PathEncoding.from_scenario(scenario)
-    k = enc.waypoints
-    lo, hi = enc.lower[:, :k], enc.upper[:, :k]
-    zeros = np.zeros((lo.shape[0], 1))
-    lo = np.concatenate([zeros, lo, zeros], axis=1)
-    hi = np.concatenate([zeros, hi, zeros], axis=1)
-    swing_km = np.maximum(hi[:, 1:] - lo[:, :-1], hi[:, :-1] - lo[:, 1:])
-    along_km = np.hypot(*(enc.targets[:, :2] - enc.starts[:, :2]).T) / (k + 1)
-    ground_m = 1000.0 * np.hypot(along_km[:, None], swing_km)
+    k = scenario.planner.waypoints
     steepest = math.radians(max(scenario.limits.max_climb_deg, scenario.limits.max_dive_deg))
-    return ground_m.sum(axis=1) / math.cos(steepest)
+    out = []
+    for uav in scenario.fleet:
+        start, target = np.array(uav.start, dtype=float), np.array(uav.target, dtype=float)
+        start[2] = target[2]  # the ground length; the climb is bounded below
+        out.append(longest_detour_m(start, target, k) / math.cos(steepest))
+    return np.array(out)
 
 
 def _window_problems(scenario: Scenario) -> list[str]:
@@ -158,7 +156,7 @@ def _window_problems(scenario: Scenario) -> list[str]:
     return [f"fleet: the time windows cannot meet: {a.id} arrives no earlier than "
             f"{earliest[first]:.0f} s ({straight[first] / 1000:.1f} km straight at "
             f"{a.speed_mps[1]:g} m/s), {b.id} no later than {latest[last]:.0f} s (its "
-            f"longest path {longest[last] / 1000:.1f} km at {b.speed_mps[0]:g} m/s and "
+            f"widest detour {longest[last] / 1000:.1f} km at {b.speed_mps[0]:g} m/s and "
             f"{hold})"]
 
 

@@ -14,10 +14,14 @@ import numpy as np
 
 from gcs_planner.objective import HOLD_RUN_MAX_FRACTION, FleetObjective
 from gcs_planner.optimizers import OPTIMIZERS
-from gcs_planner.repair import repair_paths
+from gcs_planner.repair import pad_paths, repair_paths
 from gcs_planner.result import CostTerms, FlightTrack, PlanResult, UAVPlan
 from gcs_planner.scenario import ALGORITHMS, Scenario
 from gcs_planner.verification import verify_tracks
+
+# A padded path aims this share past the length it needs (the export's timing adds
+# the takeoff and the acceptance radius; rounding), and as much short of vmax * T*.
+PAD_MARGIN = 0.02
 
 
 def common_arrival_time(lo_s: np.ndarray, hi_s: np.ndarray
@@ -96,6 +100,23 @@ def solve(scenario: Scenario, *, algorithm: str | None = None, seed: int | None 
     _, window = common_arrival_time(lo, hi)
     holds_max = np.array(scenario.hold_limits_s(), dtype=np.float64)
     t_star, _ = common_arrival_time(lo, hi + holds_max)
+    # A UAV that may not hold long enough for T* gets a longer path (repair step 4):
+    # aimed a little past vmin * (T* - its hold), within what vmax can fly.
+    vmin, vmax = objective.vmin_mps, objective.vmax_mps
+    late = np.minimum(vmin * (t_star - holds_max) * (1.0 + PAD_MARGIN),
+                      vmax * t_star * (1.0 - PAD_MARGIN))
+    if np.any(length < vmin * (t_star - holds_max)):
+        padded, pads = pad_paths(scenario, paths, np.where(length < late, late, 0.0), vmax,
+                                 objective.terrain)
+        if pads:
+            paths, repairs = padded, repairs + pads
+            costs = objective.path_costs_of(paths[:, None])
+            coop = objective.coop(costs, costs)[:, 0]
+            total = objective.total(costs, coop[:, None])[:, 0]
+            length = costs.length_m[:, 0]
+            lo, hi = length / vmax, length / vmin
+            _, window = common_arrival_time(lo, hi)
+            t_star, _ = common_arrival_time(lo, hi + holds_max)
     speed = np.clip(length / t_star, objective.vmin_mps, objective.vmax_mps)
     # An early UAV flies its slowest and holds the rest (as the export does).
     hold = np.minimum(np.maximum(t_star - length / speed, 0.0), holds_max)

@@ -16,6 +16,9 @@ UAV, in this order:
 3. Climb/dive: the lifts are propagated so that no cruise segment climbs or dives
    beyond its limit (lifting only: the smallest such lift, two passes), clipped to
    the bounds. Steps 2-3 repeat until nothing is short (at most LIFT_ROUNDS).
+4. Time (`pad_paths`, only where holds are not allowed or limited): a UAV that would
+   still arrive before T* at vmin after its longest hold is given a longer path, the
+   smallest smooth bulge aside that makes it long enough, then steps 1-3 again.
 
 Pure numpy on the path: the same path gives the same repair.
 """
@@ -42,6 +45,9 @@ TURN_BISECTIONS = 12
 TURN_SWEEPS = 3
 # Climb/dive limits are kept with this share of margin (the export's rounding).
 ANGLE_MARGIN = 0.995
+# The widest detour a UAV that may not hold is given to lose time: a bulge of
+# amplitude up to this share of its start->target distance (a path ~1.46 x as long).
+MAX_BULGE_FRACTION = 0.5
 
 
 def _legs(pts_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -165,6 +171,88 @@ def repair_path(scenario: Scenario, terrain: TerrainSurface, pts_km: np.ndarray,
         notes.append(f"lifted {int(np.sum(raised > 1e-9))} waypoint(s) for clearance, "
                      f"at most {raised[k]:.1f} m (P{k})")
     return pts, notes
+
+
+def _length_m(pts: np.ndarray) -> float:
+    d = np.diff(pts, axis=0)
+    return float(np.sqrt((1000.0 * d[:, 0]) ** 2 + (1000.0 * d[:, 1]) ** 2 + d[:, 2] ** 2).sum())
+
+
+def _bulged(pts: np.ndarray, amplitude_km: float, terrain: TerrainSurface) -> np.ndarray:
+    """The path with its interior waypoints pushed amplitude_km * sin(pi s) to the left
+    of the start->target line (s their fraction along it), heights above the
+    terrain kept."""
+    out = pts.copy()
+    d = pts[-1, :2] - pts[0, :2]
+    normal = np.array([-d[1], d[0]]) / np.hypot(*d)
+    along = (pts[1:-1, :2] - pts[0, :2]) @ d / float(d @ d)
+    agl = pts[1:-1, 2] - terrain.height(pts[1:-1, 0], pts[1:-1, 1])
+    out[1:-1, :2] += amplitude_km * np.sin(np.pi * np.clip(along, 0.0, 1.0))[:, None] * normal
+    out[1:-1, 2] = terrain.height(out[1:-1, 0], out[1:-1, 1]) + agl
+    return out
+
+
+def lengthen_path(scenario: Scenario, terrain: TerrainSurface, pts_km: np.ndarray,
+                  want_m: float, radius_m: float) -> tuple[np.ndarray, list[str]]:
+    """A UAV that may not hold long enough to meet T*: its path lengthened to want_m by
+    the smallest smooth bulge aside (left first, then right; up to MAX_BULGE_FRACTION
+    of its distance, inside the bounds), then step 1-3 repairs. Unchanged if none
+    reaches it."""
+    pts = np.asarray(pts_km, dtype=np.float64)
+    have = _length_m(pts)
+    if have >= want_m or len(pts) < 3:
+        return pts, []
+    reach_km = MAX_BULGE_FRACTION * float(np.hypot(*(pts[-1, :2] - pts[0, :2])))
+    b = scenario.bounds
+    for side in (1.0, -1.0):
+        top = _bulged(pts, side * reach_km, terrain)
+        inside = (np.all(top[:, 0] >= b.x_km[0]) and np.all(top[:, 0] <= b.x_km[1])
+                  and np.all(top[:, 1] >= b.y_km[0]) and np.all(top[:, 1] <= b.y_km[1]))
+        if not inside or _length_m(top) < want_m:
+            continue
+        lo, hi = 0.0, reach_km
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            if _length_m(_bulged(pts, side * mid, terrain)) >= want_m:
+                hi = mid
+            else:
+                lo = mid
+        fixed, notes = repair_path(scenario, terrain, _bulged(pts, side * hi, terrain), radius_m)
+        return fixed, [f"lengthened by {(_length_m(fixed) - have) / 1000:.1f} km (a "
+                       f"{hi:.1f} km bulge to the {'left' if side > 0 else 'right'}) to meet "
+                       "T* without the hold it may not fly", *notes]
+    return pts, []
+
+
+def longest_detour_m(start: np.ndarray, target: np.ndarray, waypoints: int) -> float:
+    """The length (m) of the widest bulge `lengthen_path` gives a straight path of
+    `waypoints` stations from start to target (3-D points, z interpolated)."""
+    f = np.arange(waypoints + 2) / (waypoints + 1)
+    pts = start + f[:, None] * (target - start)
+    d = pts[-1, :2] - pts[0, :2]
+    normal = np.array([-d[1], d[0]]) / np.hypot(*d)
+    pts[1:-1, :2] += (MAX_BULGE_FRACTION * float(np.hypot(*d))
+                      * np.sin(np.pi * f[1:-1])[:, None] * normal)
+    return _length_m(pts)
+
+
+def pad_paths(scenario: Scenario, paths_km: np.ndarray, want_m: np.ndarray,
+              vmax_mps: np.ndarray, terrain: TerrainSurface | None = None
+              ) -> tuple[np.ndarray, list[str]]:
+    """`lengthen_path` for every UAV whose want_m (U,) exceeds its length."""
+    terrain = terrain_for(scenario) if terrain is None else terrain
+    radius = turn_radius_m(vmax_mps, scenario.bank_limit_deg())
+    out = np.array(paths_km, dtype=np.float64)
+    notes = []
+    for i, uav in enumerate(scenario.fleet):
+        try:
+            fixed, why = lengthen_path(scenario, terrain, out[i], float(want_m[i]),
+                                       float(radius[i]))
+        except TerrainCoverageError:
+            continue
+        out[i] = fixed
+        notes.extend(f"{uav.id}: {n}" for n in why)
+    return out, notes
 
 
 def repair_paths(scenario: Scenario, paths_km: np.ndarray, vmax_mps: np.ndarray,

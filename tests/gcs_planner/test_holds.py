@@ -38,9 +38,9 @@ def test_the_objective_opens_the_windows_of_the_uavs_that_may_hold():
     assert np.all(obj.hold_s == OPEN_WINDOW_S)
     doc = json.loads(sc.model_dump_json())
     doc["fleet"][1]["max_hold_s"] = 0.0  # "long" may not hold
-    doc["mission"]["max_hold_s"] = 600.0
+    doc["mission"]["max_hold_s"] = 2400.0
     obj = FleetObjective.from_scenario(parse_scenario(doc))
-    assert obj.hold_s[:, 0].tolist() == [600.0, 0.0]
+    assert obj.hold_s[:, 0].tolist() == [2400.0, 0.0]
     doc["mission"]["window_gap"] = "refuse"
     doc["fleet"][0]["target"] = [80, 90, 70]  # windows that can meet without holds
     assert np.all(FleetObjective.from_scenario(parse_scenario(doc)).hold_s == 0.0)

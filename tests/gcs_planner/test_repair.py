@@ -73,3 +73,21 @@ def test_a_flyable_plan_is_left_alone():
                     dtype=float)
     fixed, notes = repair_paths(sc, path, np.array([50.0]))
     assert notes == [] and np.array_equal(fixed, path)
+
+
+def test_a_uav_that_may_not_hold_gets_a_smooth_detour_instead():
+    from gcs_planner.repair import _length_m, lengthen_path, longest_detour_m
+
+    sc = flat_scenario([UAV], peaks=[PEAK])
+    terrain = TerrainModel.from_terrain(sc.terrain)
+    path = np.array([[5, 5, 0], [15, 8, 100], [25, 9, 120], [35, 8, 100], [45, 5, 100]],
+                    dtype=float)
+    want = 1.1 * _length_m(path)
+    longer, notes = lengthen_path(sc, terrain, path, want, 255.0)
+    assert notes[0].startswith("lengthened by 4.") and "bulge to the left" in notes[0]
+    assert want <= _length_m(longer) < 1.01 * want
+    assert _verify(sc, longer, 50.0).feasible
+    assert np.array_equal(lengthen_path(sc, terrain, path, want, 255.0)[0], longer)
+    # beyond the widest detour: left as it is (the scenario is refused when read)
+    reach = longest_detour_m(path[0], path[-1], 3)
+    assert lengthen_path(sc, terrain, path, 1.2 * reach, 255.0) == (path, [])
