@@ -220,7 +220,11 @@ def test_window_gap_loiters_the_early_uav(tmp_path):
 
 
 def test_window_gap_refused_with_numbers():
-    sc = multirotor_scenario(window_gap="refuse")
+    # such a scenario is refused when read (gcs_planner.admission); the export still
+    # refuses paths whose windows do not meet, as here (model_copy skips validation)
+    sc = multirotor_scenario()
+    sc = sc.model_copy(update={"mission": sc.mission.model_copy(
+        update={"window_gap": "refuse"})})
     with pytest.raises(WindowGapError, match=r"time windows do not meet: b arrives no earlier "
                                              r"than \d+\.\d s .*c arrives by \d+\.\d s"):
         build_missions(sc, hand_paths(sc, stations=3))
