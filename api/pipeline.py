@@ -1,10 +1,11 @@
 """Scenario -> plan -> missions -> verification on the exported tracks -> files.
 
 Shared by `gcs-planner plan` and the HTTP service's workers (docs/architecture.md,
-"The pipeline"). The verification that is reported is the one re-run on the tracks
-of the exported missions, i.e. on what the autopilots will fly, not on the
-optimizer's own polyline; likewise the schedule (commanded speeds, arrivals, T*)
-is the export's.
+"The pipeline"). Steps: optimize -> draft the items -> the one schedule
+(`gcs_planner.schedule`) on the routes the items fly, with the vehicle's profile ->
+the items with that schedule -> the one validity checker (`gcs_planner.validity.
+check_plan`) on the tracks the items encode -> the PlanResult, written once from the
+schedule and the verification (nothing is overwritten afterwards).
 
 Files (`PlanOutput.files`, keyed by name):
 - "plan.json": the PlanResult as indented JSON plus a "missions" section (see
@@ -28,16 +29,12 @@ from typing import Any
 import numpy as np
 
 from api.plots import plan_png
-from gcs_planner.planner import solve
-from gcs_planner.result import FleetVerification, FlightTrack, PlanResult
+from gcs_planner.planner import optimize, plan_result
+from gcs_planner.result import FlightTrack, PlanResult
 from gcs_planner.scenario import Scenario
-from gcs_planner.verification import verify_tracks
-from mission_export.missions import (
-    MissionSet,
-    build_missions_from_plan,
-    corner_timing_reasons,
-    takeoff_climb_reasons,
-)
+from gcs_planner.validity import check_plan
+from mission_export.missions import MissionSet
+from mission_export.missions.sync import draft_missions, finalise_missions, schedule_missions
 from mission_export.qgc_plan import format_plan
 from mission_export.waypoints import format_waypoints
 
@@ -53,34 +50,6 @@ class PlanOutput:
     result: PlanResult  # verification and schedule of the exported missions
     missions: MissionSet
     files: dict[str, bytes]  # "plan.json", "plot.png", "<uav_id>.waypoints", "<uav_id>.plan"
-
-
-def exported_result(
-    plan: PlanResult, missions: MissionSet, verification: FleetVerification
-) -> PlanResult:
-    """`plan` with the export's schedule and `verification`.
-
-    Per UAV the commanded speed, the arrival and the time window become the mission's
-    (the window of the flown polyline, takeoff climb included); the fleet's T* and
-    common window the MissionSet's. `length_m`, the waypoints and the costs stay the
-    optimizer's (the flown length is in plan.json's "missions" section).
-    """
-    by_id = {m.uav_id: m for m in missions.missions}
-    uavs = [
-        u.model_copy(update={
-            "speed_mps": float(by_id[u.id].speed_mps),
-            "arrival_s": float(by_id[u.id].arrival_s),
-            "time_window_s": tuple(float(t) for t in by_id[u.id].time_window_s),
-        })
-        for u in plan.uavs
-    ]
-    common = missions.common_window_s
-    return plan.model_copy(update={
-        "uavs": uavs,
-        "arrival_time_s": float(missions.arrival_time_s),
-        "common_window_s": None if common is None else tuple(float(t) for t in common),
-        "verification": verification,
-    })
 
 
 def missions_section(missions: MissionSet) -> dict:
@@ -171,16 +140,14 @@ def run_pipeline(
     progress(iteration, total): called once per optimizer iteration.
     plot: render "plot.png" (the slowest file; off when the caller does not need it).
     """
-    plan = solve(scenario, algorithm=algorithm, seed=seed, progress=progress)
-    missions = build_missions_from_plan(scenario, plan)
+    found = optimize(scenario, algorithm=algorithm, seed=seed, progress=progress)
+    draft = draft_missions(scenario, {u.id: path for u, path in zip(
+        scenario.fleet, found.paths.tolist(), strict=True)})
+    schedule = schedule_missions(draft)  # the one schedule, on the routes the items fly
+    missions = finalise_missions(draft, schedule)
     tracks = [m.track for m in missions.missions]
-    verification = verify_tracks(scenario, tracks)  # from the end of each climb on
-    # what verify_tracks does not see: the climb, and the corners a plane cuts
-    extra = takeoff_climb_reasons(scenario, missions) + corner_timing_reasons(scenario, missions)
-    if extra:
-        verification = verification.model_copy(
-            update={"feasible": False, "reasons": [*verification.reasons, *extra]})
-    result = exported_result(plan, missions, verification)
+    verification = check_plan(scenario, tracks, schedule=schedule, profile=draft.profile)
+    result = plan_result(scenario, found, schedule, verification)
     files: dict[str, bytes] = {"plan.json": plan_json(result, missions)}
     for m in missions.missions:
         files[f"{m.uav_id}.waypoints"] = format_waypoints(m.items).encode()

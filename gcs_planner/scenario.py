@@ -26,6 +26,8 @@ from pydantic import (
     model_validator,
 )
 
+from gcs_planner.vehicles import PROFILES
+
 # A number from JSON: an int or a float, never a string or a bool; NaN/inf refused.
 Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 Point3 = tuple[Num, Num, Num]
@@ -282,7 +284,9 @@ class PlannerSettings(_Strict):
     coop: Literal["hold-aware", "paper"] = "hold-aware"
 
 
-VehicleType = Literal["fixed_wing", "multirotor"]
+# One name per vehicle profile (gcs_planner/vehicles.py, PROFILES): a new profile there
+# is a new accepted mission.vehicle_type, nothing else to edit.
+VehicleType = Literal[tuple(PROFILES)]  # type: ignore[valid-type]
 AltitudeFrame = Literal["relative", "amsl", "terrain"]
 EndAction = Literal["none", "loiter", "rtl", "land"]
 

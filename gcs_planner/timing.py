@@ -66,7 +66,7 @@ def _terms(length_m: np.ndarray, ratio: np.ndarray, cruise_start_index: int,
            takeoff_alt_m: float, profile: VehicleProfile, acceptance_radius_m: float,
            hold_s: np.ndarray) -> _Terms:
     c = cruise_start_index
-    takeoff_s, _ = profile.takeoff(takeoff_alt_m)
+    takeoff_s = profile.takeoff(takeoff_alt_m)[0] if c > 0 else 0.0  # c = 0: no takeoff phase
     cruise_len = length_m[c:]
     moving = cruise_len > 0.0
     if not np.any(moving):
@@ -98,7 +98,8 @@ def flight_times(
     """The timing model (module docstring, terms 1-5).
 
     points_km: (M, 3) the route as flown, local `[x_km, y_km, z_m]`: home first, the
-        takeoff climb up to `cruise_start_index`, the target last.
+        takeoff climb up to `cruise_start_index` (0: none, as in the paper's sec. 3.3
+        model), the target last.
     takeoff_alt_m: NAV_TAKEOFF altitude above home; speed_mps: the DO_CHANGE_SPEED value
         (airspeed or ground speed, per `profile.speed_type`).
     hold_s: (M-1,) seconds held on each segment (NAV_LOITER_TIME), or None.
@@ -106,8 +107,9 @@ def flight_times(
     pts = np.asarray(points_km, dtype=np.float64)
     m = pts.shape[0]
     c = cruise_start_index
-    if not 1 <= c < m - 1:
-        raise ValueError(f"cruise_start_index {c} must lie in [1, {m - 2}] for {m} vertices")
+    if not 0 <= c < m - 1:
+        raise ValueError(f"cruise_start_index {c} must lie in [0, {m - 2}] for {m} vertices "
+                         "(0: no takeoff phase, the route is cruised from its first vertex)")
     if not speed_mps > 0.0:
         raise ValueError(f"speed_mps must be > 0, got {speed_mps}")
     hold = np.zeros(m - 1) if hold_s is None else np.asarray(hold_s, dtype=np.float64)
@@ -119,7 +121,8 @@ def flight_times(
     takeoff_s = terms.fixed_s - float(np.sum(hold))
     climb = length_m[:c]
     total_climb = float(np.sum(climb))
-    dt[:c] = takeoff_s * (climb / total_climb if total_climb > 0 else np.full(c, 1.0 / c))
+    if c > 0:
+        dt[:c] = takeoff_s * (climb / total_climb if total_climb > 0 else np.full(c, 1.0 / c))
     # 2. cruise at the true ground speed per segment
     ground = np.zeros(m - 1)
     ground[c:] = speed_mps * ratio[c:]

@@ -13,6 +13,7 @@ SITL or flight log of their own takeoff) and passes it to `build_missions`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -66,7 +67,7 @@ class VehicleProfile:
         may stop and turn (multirotor). A scenario's limits.max_bank_deg overrides it.
     """
 
-    vehicle_type: Literal["fixed_wing", "multirotor"]
+    vehicle_type: Literal["fixed_wing", "multirotor", "point_mass"]
     speed_type: SpeedType
     takeoff_pitch_deg: float | None
     takeoff_table: tuple[TakeoffSample, ...]
@@ -158,6 +159,28 @@ MULTIROTOR = VehicleProfile(
     tas_ratio=1.0,
     tas_ratio_per_m=0.0,
     residual_s=3.0,  # not measured: ArduCopter defaults, spool-up and jerk limits ignored
+)
+
+# The paper's model (sec. 3.3): a point mass flying its path at constant ground speed from
+# t = 0, no takeoff phase, no acceptance radius: arrival = L / v, window [L/vmax, L/vmin].
+# The planner schedules its own polylines with it (`gcs_planner.planner.solve`); it is
+# no vehicle a mission is exported for, so it is not in PROFILES.
+POINT_MASS = VehicleProfile(
+    vehicle_type="point_mass",
+    speed_type="ground_speed",
+    takeoff_pitch_deg=None,
+    takeoff_table=(),
+    takeoff_alt_range_m=(0.0, 0.0),
+    climb_rate_mps=math.inf,
+    acceleration_mps2=None,
+    speed_limits_mps=(0.0, math.inf),
+    acceptance_radius_m=0.0,
+    acceptance_time_s=None,
+    loiter_radius_m=0.0,
+    tas_ratio_at_m=0.0,
+    tas_ratio=1.0,
+    tas_ratio_per_m=0.0,
+    residual_s=0.0,
 )
 
 PROFILES: dict[str, VehicleProfile] = {"fixed_wing": FIXED_WING, "multirotor": MULTIROTOR}

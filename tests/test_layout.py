@@ -11,9 +11,12 @@ FORBIDDEN = {
     "mission_export": {"api"},
 }
 # gcs_planner modules mission_export may use: data types, the terrain model, and the
-# MAVLink-free vehicle profiles and timing model (one schedule for planner and export).
+# MAVLink-free vehicle profiles, timing model and schedule (one schedule for planner and
+# export), and the validity checks the export's MissionSet wrappers call.
 MISSION_EXPORT_MAY_USE = {"gcs_planner", "gcs_planner.scenario", "gcs_planner.result",
-                          "gcs_planner.terrain", "gcs_planner.vehicles", "gcs_planner.timing"}
+                          "gcs_planner.terrain", "gcs_planner.vehicles", "gcs_planner.timing",
+                          "gcs_planner.schedule", "gcs_planner.validity.corner_timing",
+                          "gcs_planner.validity.takeoff_climb"}
 # Third-party packages the core may import (SPEC: numpy, pydantic) ...
 CORE_THIRD_PARTY = {"numpy", "pydantic"}
 # ... and, in gcs_planner/geo only (the local frame on WGS84 and DEM files), pyproj

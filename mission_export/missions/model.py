@@ -5,13 +5,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from gcs_planner.result import FlightTrack
+from gcs_planner.schedule import MAX_ACCEPTANCE_RADIUS_M  # noqa: F401 (re-exported)
+from gcs_planner.schedule import Route as ScheduleRoute
 from mission_export.items import MissionItemInt
-
-# ArduPlane packs NAV_WAYPOINT's acceptance radius into one byte of whole metres.
-MAX_ACCEPTANCE_RADIUS_M = 255.0
 
 
 class MissionBuildError(ValueError):
@@ -80,18 +77,15 @@ class MissionSet:
 
 
 @dataclass(frozen=True)
-class Route:
-    """A mission's items read back as the flown route (what the timing model needs).
+class Route(ScheduleRoute):
+    """A mission's items read back as the flown route (`gcs_planner.schedule.Route`, what
+    the timing model needs) and what its DO_CHANGE_SPEED says.
 
     points_km: (M, 3) home, end of climb, [hold repeat], waypoints (terrain-following
     segments sampled every <= 100 m), target. hold_s: (M-1,) per segment.
+    speed_mps, speed_type: the first DO_CHANGE_SPEED's param2 and param1 (None: none).
     """
 
-    points_km: np.ndarray
-    cruise_start_index: int
-    hold_s: np.ndarray
-    takeoff_alt_m: float
-    speed_mps: float | None
-    speed_type: float | None
-    acceptance_radius_m: float
+    speed_mps: float | None = None
+    speed_type: float | None = None
 

@@ -13,7 +13,8 @@ import numpy as np
 
 from gcs_planner.result import FlightTrack
 from gcs_planner.scenario import Scenario
-from gcs_planner.timing import FlightTimes, flight_times
+from gcs_planner.schedule import route_times
+from gcs_planner.timing import FlightTimes
 from gcs_planner.vehicles import VehicleProfile, profile_for
 from mission_export.geodesy import geodetic_to_local
 from mission_export.items import (
@@ -179,10 +180,7 @@ def times_from_route(route: Route, scenario: Scenario, speed_mps: float | None =
     speed = speed_mps if speed_mps is not None else route.speed_mps
     if speed is None or not speed > 0.0:
         raise MissionBuildError("the mission has no DO_CHANGE_SPEED with a speed > 0")
-    return flight_times(route.points_km, cruise_start_index=route.cruise_start_index,
-                        takeoff_alt_m=route.takeoff_alt_m, speed_mps=speed, profile=prof,
-                        origin_alt_amsl_m=scenario.origin.alt_amsl_m,
-                        acceptance_radius_m=route.acceptance_radius_m, hold_s=route.hold_s)
+    return route_times(route, speed, prof, scenario.origin.alt_amsl_m)  # the one schedule
 
 
 def track_from_items(scenario: Scenario, uav_id: str, items: Sequence[MissionItemInt],

@@ -1,18 +1,15 @@
-"""Synchronisation: the fleet's routes -> T*, each UAV's commanded speed and hold
-(the `mission_export.missions` docstring has the rule), and `build_missions`.
+"""Synchronisation: draft the items, schedule the routes they fly with the one
+schedule (`gcs_planner.schedule`), write the schedule into the items (`build_missions`).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
 from gcs_planner.result import PlanResult, Point3
 from gcs_planner.scenario import UAV, Scenario
-from gcs_planner.timing import arrival_window, speed_for_arrival
+from gcs_planner.schedule import FleetSchedule, schedule_fleet
 from gcs_planner.vehicles import VehicleProfile
 from mission_export.items import (
     MissionItemInt,
@@ -25,7 +22,6 @@ from mission_export.missions.build import (
     geometry_items,
 )
 from mission_export.missions.model import (
-    MAX_ACCEPTANCE_RADIUS_M,
     MissionBuildError,
     MissionSet,
     Route,
@@ -36,16 +32,36 @@ from mission_export.missions.route import polyline_length_m, route_from_items, t
 from mission_export.smoothing import SmoothingError, smooth_path
 
 
-def build_missions(scenario: Scenario,
+@dataclass(frozen=True)
+class DraftUAV:
+    uav: UAV
+    items: list[MissionItemInt]  # geometry only: placeholder speed, no hold
+    route: Route  # read back from `items`
+
+
+@dataclass(frozen=True)
+class MissionDraft:
+    """Every UAV's mission geometry and the route it flies, before the schedule."""
+
+    scenario: Scenario
+    profile: VehicleProfile
+    uavs: list[DraftUAV]
+    notes: list[str]
+    xy_cache: dict[tuple[int, int], tuple[float, float]]
+
+    @property
+    def routes(self) -> dict[str, Route]:
+        return {d.uav.id: d.route for d in self.uavs}
+
+
+def draft_missions(scenario: Scenario,
                    paths_km: Mapping[str, Sequence[Point3]] | PlanResult,
-                   *, profile: VehicleProfile | None = None) -> MissionSet:
-    """Synchronised missions for every UAV of the fleet.
+                   *, profile: VehicleProfile | None = None) -> MissionDraft:
+    """The items of every UAV's path (no speed, no hold yet) and the routes they fly.
 
     paths_km: uav id -> [start, P1..Pn, target] local points (PlanResult's waypoints_km);
-        a PlanResult itself is accepted too (docs/architecture.md's signature).
-    profile: the vehicle profile; default from scenario.mission.vehicle_type.
-    Raises MissionBuildError (WindowGapError when the windows do not meet and
-    window_gap is "refuse") with the UAV and the numbers.
+        a PlanResult itself is accepted too. profile: default from
+        scenario.mission.vehicle_type.
     """
     if isinstance(paths_km, PlanResult):
         paths_km = {u.id: u.waypoints_km for u in paths_km.uavs}
@@ -56,7 +72,6 @@ def build_missions(scenario: Scenario,
     if missing or extra:
         raise MissionBuildError(f"paths_km must hold one path per fleet UAV; missing "
                                 f"{missing}, not in the fleet {extra}")
-    p = ctx.profile
     drafts = []
     cache: dict[tuple[int, int], tuple[float, float]] = {}
     notes: list[str] = []
@@ -79,114 +94,89 @@ def build_missions(scenario: Scenario,
             except SmoothingError as exc:
                 notes.append(f"{exc}: path kept unsmoothed")
         items, _, _ = geometry_items(ctx, uav, pts)
-        drafts.append(_Draft(uav=uav, items=items,
-                             route=route_from_items(scenario, items, p, cache)))
+        drafts.append(DraftUAV(uav=uav, items=items,
+                               route=route_from_items(scenario, items, ctx.profile, cache)))
+    return MissionDraft(scenario=scenario, profile=ctx.profile, uavs=drafts, notes=notes,
+                        xy_cache=cache)
 
-    # Acceptance radius: the scenario's, or (fixed wing) the distance flown in
-    # `acceptance_time_s` at the UAV's own final ground speed, so that every UAV passes
-    # its target point the same time after the "reached" event (integer metres: what
-    # ArduPlane stores). The radius depends on the speed, the speed on T*: two passes.
-    radii = {d.uav.id: ctx.radius_m for d in drafts}
-    sync = _synchronise(scenario, p, drafts, radii)
-    if scenario.mission.acceptance_radius_m is None and p.acceptance_time_s is not None:
-        radii = {d.uav.id: float(np.clip(round(p.acceptance_time_s * sync.last_ground_mps[
-            d.uav.id]), 1.0, MAX_ACCEPTANCE_RADIUS_M)) for d in drafts}
-        sync = _synchronise(scenario, p, drafts, radii)
+
+def schedule_missions(draft: MissionDraft) -> FleetSchedule:
+    """The one schedule (`gcs_planner.schedule.schedule_fleet`) on the routes the draft's
+    items fly, with the vehicle's profile. The acceptance radius is the scenario's, or
+    (fixed wing) the distance flown in `acceptance_time_s` at the UAV's own final
+    ground speed, so every UAV passes its target point the same time after the
+    "reached" event."""
+    scenario = draft.scenario
+    return schedule_fleet(
+        draft.routes, {u.id: u.speed_mps for u in scenario.fleet}, draft.profile,
+        scenario.origin.alt_amsl_m,
+        max_hold_s=dict(zip((u.id for u in scenario.fleet), scenario.hold_limits_s(),
+                            strict=True)) if scenario.mission.window_gap == "loiter" else None,
+        radius_from_speed=scenario.mission.acceptance_radius_m is None)
+
+
+def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSet:
+    """Write `schedule` (speeds, holds, acceptance radii) into the draft's items; every
+    figure of the result (arrivals, spread, length, track) is recomputed from the
+    items, so it is what the files encode. Raises MissionBuildError (WindowGapError when
+    the windows do not meet and window_gap is "refuse") with the UAV and the numbers."""
+    scenario, p = draft.scenario, draft.profile
+    notes = list(draft.notes)
+    if schedule.gap is not None:
+        if scenario.mission.window_gap == "refuse":
+            raise WindowGapError(schedule.gap + "; set mission.window_gap to \"loiter\" to "
+                                 "hold the early UAVs after takeoff")
+        notes.append(schedule.gap + "; the early UAVs hold (NAV_LOITER_TIME) after takeoff")
+    vlo, vhi = p.speed_limits_mps
+    for d in draft.uavs:
+        s = schedule.uav(d.uav.id)
+        if not vlo <= s.speed_mps <= vhi:
+            raise MissionBuildError(
+                f"{s.uav_id}: the synchronised command {s.speed_mps:.2f} m/s is outside the "
+                f"{p.vehicle_type} limits [{vlo}, {vhi}] m/s (scenario speeds "
+                f"{list(d.uav.speed_mps)} m/s ground speed, ratio {s.ratio:.4f})")
 
     missions = []
-    for d in drafts:
+    for d in draft.uavs:
         uid = d.uav.id
-        final = finalise_items(d.items, sync.speed_mps[uid], sync.loiter_s[uid], p.loiter_radius_m,
-                          radii[uid])
-        track, times = track_from_items(scenario, uid, final, p, _xy_cache=cache)
+        s = schedule.uav(uid)
+        final = finalise_items(d.items, s.speed_mps, s.hold_s, p.loiter_radius_m,
+                               s.acceptance_radius_m)
+        track, times = track_from_items(scenario, uid, final, p, _xy_cache=draft.xy_cache)
         missions.append(UAVMission(
-            uav_id=uid, items=final, speed_mps=sync.speed_mps[uid],
-            ground_speed_mps=sync.speed_mps[uid] * sync.ratio[uid],
+            uav_id=uid, items=final, speed_mps=s.speed_mps,
+            ground_speed_mps=s.ground_speed_mps,
             arrival_s=times.arrival_s, length_m=polyline_length_m(track.points_km),
-            track=track, time_window_s=sync.windows[uid], loiter_s=sync.loiter_s[uid],
-            takeoff_alt_m=d.route.takeoff_alt_m, acceptance_radius_m=radii[uid],
+            track=track, time_window_s=s.time_window_s, loiter_s=s.hold_s,
+            takeoff_alt_m=d.route.takeoff_alt_m, acceptance_radius_m=s.acceptance_radius_m,
             home_alt_amsl_m=final[0].z))
 
     arrivals = [m.arrival_s for m in missions]
     residual = max(p.residual_s + (p.loiter_radius_m / m.ground_speed_mps
                                    if m.loiter_s > 0 else 0.0) for m in missions)
     return MissionSet(
-        missions=missions, arrival_time_s=sync.t_star,
+        missions=missions, arrival_time_s=schedule.t_star,
         arrival_spread_s=max(arrivals) - min(arrivals), residual_uncertainty_s=residual,
-        loiter_s={m.uav_id: m.loiter_s for m in missions}, common_window_s=sync.common,
+        loiter_s={m.uav_id: m.loiter_s for m in missions},
+        common_window_s=schedule.common_window_s,
         vehicle_type=p.vehicle_type, altitude_frame=scenario.mission.altitude_frame,
-        notes=notes + sync.notes)
+        notes=notes)
 
 
-@dataclass(frozen=True)
-class _Draft:
-    uav: UAV
-    items: list[MissionItemInt]
-    route: Route
+def build_missions(scenario: Scenario,
+                   paths_km: Mapping[str, Sequence[Point3]] | PlanResult,
+                   *, profile: VehicleProfile | None = None) -> MissionSet:
+    """Synchronised missions for every UAV of the fleet: `draft_missions`, the one
+    schedule on their routes (`schedule_missions`), `finalise_missions`.
 
-
-@dataclass(frozen=True)
-class _Sync:
-    t_star: float
-    common: tuple[float, float] | None
-    windows: dict[str, tuple[float, float]]
-    ratio: dict[str, float]
-    speed_mps: dict[str, float]
-    loiter_s: dict[str, float]
-    last_ground_mps: dict[str, float]
-    notes: list[str]
-
-
-def _synchronise(scenario: Scenario, p: VehicleProfile, drafts: Sequence[_Draft],
-                 radii: Mapping[str, float]) -> _Sync:
-    """T*, per-UAV commanded speeds and holds for the given acceptance radii."""
-    alt0 = scenario.origin.alt_amsl_m
-    windows: dict[str, tuple[float, float]] = {}
-    ratios: dict[str, float] = {}
-    for d in drafts:
-        r = d.route
-        windows[d.uav.id], ratios[d.uav.id] = arrival_window(
-            r.points_km, d.uav.speed_mps, cruise_start_index=r.cruise_start_index,
-            takeoff_alt_m=r.takeoff_alt_m, profile=p, origin_alt_amsl_m=alt0,
-            acceptance_radius_m=radii[d.uav.id], hold_s=r.hold_s)
-    t_star = max(w[0] for w in windows.values())
-    latest = min(w[1] for w in windows.values())
-    common = (t_star, latest) if t_star <= latest else None
-    notes: list[str] = []
-    if common is None:
-        slowest = max(drafts, key=lambda d: windows[d.uav.id][0]).uav
-        detail = "; ".join(f"{i} arrives by {w[1]:.1f} s at the latest (vmin)"
-                           for i, w in windows.items() if w[1] < t_star)
-        msg = (f"time windows do not meet: {slowest.id} arrives no earlier than "
-               f"{t_star:.1f} s (vmax {slowest.speed_mps[1]} m/s); {detail}")
-        if scenario.mission.window_gap == "refuse":
-            raise WindowGapError(msg + "; set mission.window_gap to \"loiter\" to hold the "
-                                 "early UAVs after takeoff")
-        notes.append(msg + "; the early UAVs hold (NAV_LOITER_TIME) after takeoff")
-
-    speeds, loiters, last_ground = {}, {}, {}
-    vlo, vhi = p.speed_limits_mps
-    for d in drafts:
-        uid, r = d.uav.id, d.route
-        gap = t_star - windows[uid][1]
-        # whole seconds: ArduPilot stores NAV_LOITER_TIME's time as an integer
-        loiter = float(math.ceil(gap - 1e-9)) if gap > 1e-9 else 0.0
-        hold = r.hold_s.copy()
-        hold[r.cruise_start_index] += loiter  # only the sum of holds enters the arrival
-        speed = speed_for_arrival(
-            r.points_km, t_star, cruise_start_index=r.cruise_start_index,
-            takeoff_alt_m=r.takeoff_alt_m, profile=p, origin_alt_amsl_m=alt0,
-            acceptance_radius_m=radii[uid], hold_s=hold)
-        if not vlo <= speed <= vhi:
-            raise MissionBuildError(
-                f"{uid}: the synchronised command {speed:.2f} m/s is outside the "
-                f"{p.vehicle_type} limits [{vlo}, {vhi}] m/s (scenario speeds "
-                f"{list(d.uav.speed_mps)} m/s ground speed, ratio {ratios[uid]:.4f})")
-        speeds[uid], loiters[uid] = speed, loiter
-        seg = r.points_km[-2:]
-        last_ground[uid] = speed * float(p.tas_ratio_at(alt0 + 0.5 * (seg[0, 2] + seg[1, 2])))
-    return _Sync(t_star=t_star, common=common, windows=windows, ratio=ratios,
-                 speed_mps=speeds, loiter_s=loiters, last_ground_mps=last_ground, notes=notes)
+    paths_km: uav id -> [start, P1..Pn, target] local points (PlanResult's waypoints_km);
+        a PlanResult itself is accepted too (docs/architecture.md's signature).
+    profile: the vehicle profile; default from scenario.mission.vehicle_type.
+    Raises MissionBuildError (WindowGapError when the windows do not meet and
+    window_gap is "refuse") with the UAV and the numbers.
+    """
+    draft = draft_missions(scenario, paths_km, profile=profile)
+    return finalise_missions(draft, schedule_missions(draft))
 
 
 def build_missions_from_plan(scenario: Scenario, plan: PlanResult,

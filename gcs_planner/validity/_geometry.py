@@ -1,0 +1,36 @@
+"""Geometry shared by the checks: sampling a track, metres, formatting a point."""
+
+from __future__ import annotations
+
+import numpy as np
+
+SAMPLE_SPACING_M = 100.0  # the verification samples the flown polyline every <= 100 m
+
+
+def to_metres(points_km: np.ndarray) -> np.ndarray:
+    out = np.array(points_km, dtype=np.float64)
+    out[:, :2] *= 1000.0
+    return out
+
+
+def sample_track(points_km: np.ndarray, spacing_m: float = SAMPLE_SPACING_M
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Points every <= spacing_m along a polyline (M, 3): (samples (S, 3) in
+    `[x_km, y_km, z_m]`, position (S,) = segment index + fraction along it)."""
+    pts = np.asarray(points_km, dtype=np.float64)
+    if len(pts) == 1:
+        return pts.copy(), np.zeros(1)
+    seg_m = np.linalg.norm(np.diff(to_metres(pts), axis=0), axis=1)
+    pieces = np.maximum(np.ceil(seg_m / spacing_m).astype(np.int64), 1)
+    seg = np.repeat(np.arange(len(seg_m)), pieces)
+    first = np.cumsum(pieces) - pieces
+    frac = (np.arange(pieces.sum()) - np.repeat(first, pieces)) / np.repeat(pieces, pieces)
+    d = np.diff(pts, axis=0)
+    samples = pts[seg] + frac[:, None] * d[seg]
+    samples = np.vstack([samples, pts[-1]])
+    position = np.concatenate([seg + frac, [len(seg_m)]])
+    return samples, position
+
+
+def fmt_point(p: np.ndarray) -> str:
+    return f"[{p[0]:.3f} km, {p[1]:.3f} km, {p[2]:.1f} m]"

@@ -1,0 +1,114 @@
+"""Separation: no two UAVs closer than `limits.min_separation_m` while both fly their
+schedules, computed exactly on the piecewise-linear motion (both UAVs move in straight
+lines between the merged vertex times, so the distance's minimum on each piece is
+closed-form). UAVs sent to one target are not compared near it
+(`limits.shared_target_radius_m`)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gcs_planner.result import FlightTrack
+from gcs_planner.validity import Finding, PlanView
+from gcs_planner.validity._geometry import to_metres
+
+ORDER = 50
+# Time-grid pieces short enough that the shared-target exemption (judged at each
+# piece's midpoint) is accurate to a few tens of metres.
+SEPARATION_STEP_M = 50.0
+
+
+def _positions_m(track: FlightTrack, times: np.ndarray) -> np.ndarray:
+    pts = to_metres(np.asarray(track.points_km))
+    t = np.asarray(track.times_s, dtype=np.float64)
+    return np.stack([np.interp(times, t, pts[:, i]) for i in range(3)], axis=1)
+
+
+def _max_speed_mps(track: FlightTrack) -> float:
+    pts = to_metres(np.asarray(track.points_km))
+    if len(pts) < 2:
+        return 0.0
+    dist = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    dt = np.diff(np.asarray(track.times_s, dtype=np.float64))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        speed = np.where(dt > 0.0, dist / dt, 0.0)
+    return float(speed.max())
+
+
+def pair_separation(a: FlightTrack, b: FlightTrack, shared_radius_m: float
+                    ) -> tuple[float, float] | None:
+    """Minimum distance (m) between two UAVs while both fly, and when (s).
+
+    Both are checked over the times both tracks cover. If their final points are
+    within shared_radius_m of each other (one target for both), moments when both are
+    within shared_radius_m of their final points are not counted. None: nothing to
+    compare (no common time, or all of it exempt).
+    """
+    ta = np.asarray(a.times_s, dtype=np.float64)
+    tb = np.asarray(b.times_s, dtype=np.float64)
+    t0, t1 = max(ta[0], tb[0]), min(ta[-1], tb[-1])
+    if t1 < t0:
+        return None
+    speed = max(_max_speed_mps(a), _max_speed_mps(b), 1e-9)
+    steps = int(min(max(math.ceil((t1 - t0) * speed / SEPARATION_STEP_M), 1), 200_000))
+    grid = np.linspace(t0, t1, steps + 1)
+    inner = np.concatenate([ta, tb])
+    times = np.unique(np.concatenate([grid, inner[(inner > t0) & (inner < t1)]]))
+    pa = _positions_m(a, times)
+    pb = _positions_m(b, times)
+    rel = pb - pa
+    if len(times) == 1:
+        dist = np.linalg.norm(rel, axis=1)
+        s = np.zeros(1)
+        keep = np.ones(1, dtype=bool)
+        t_min = times
+    else:
+        p0, d = rel[:-1], np.diff(rel, axis=0)
+        dd = np.einsum("ij,ij->i", d, d)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(dd > 0.0, np.clip(-np.einsum("ij,ij->i", p0, d) / dd, 0.0, 1.0), 0.0)
+        closest = p0 + s[:, None] * d
+        dist = np.linalg.norm(closest, axis=1)
+        t_min = times[:-1] + s * np.diff(times)
+        keep = np.ones(len(dist), dtype=bool)
+        end_a = to_metres(np.asarray(a.points_km))[-1]
+        end_b = to_metres(np.asarray(b.points_km))[-1]
+        if np.linalg.norm(end_a - end_b) <= shared_radius_m:
+            mid = 0.5 * (times[:-1] + times[1:])
+            near_a = np.linalg.norm(_positions_m(a, mid) - end_a, axis=1) <= shared_radius_m
+            near_b = np.linalg.norm(_positions_m(b, mid) - end_b, axis=1) <= shared_radius_m
+            keep = ~(near_a & near_b)
+    if not keep.any():
+        return None
+    i = int(np.flatnonzero(keep)[np.argmin(dist[keep])])
+    return float(dist[i]), float(t_min[i])
+
+
+def check(view: PlanView) -> Finding:
+    limits = view.scenario.limits
+    tracks = view.tracks
+    finding = Finding()
+    # No pair compared (one UAV, or no common flying time): report the planning
+    # space's diagonal, finite so that the result survives JSON; pair stays None.
+    b = view.scenario.bounds
+    min_sep = math.dist((1000.0 * b.x_km[0], 1000.0 * b.y_km[0], b.z_m[0]),
+                        (1000.0 * b.x_km[1], 1000.0 * b.y_km[1], b.z_m[1]))
+    pair: tuple[str, str] | None = None
+    at: float | None = None
+    for i in range(len(tracks)):
+        for j in range(i + 1, len(tracks)):
+            found = pair_separation(tracks[i], tracks[j], limits.shared_target_radius_m)
+            if found is None:
+                continue
+            dist, t = found
+            if dist < limits.min_separation_m:
+                finding.reasons.append(
+                    f"{tracks[i].uav_id} and {tracks[j].uav_id}: separation {dist:.1f} m at "
+                    f"t = {t:.1f} s is below the minimum {limits.min_separation_m:g} m")
+            if dist < min_sep:
+                min_sep, pair, at = dist, (tracks[i].uav_id, tracks[j].uav_id), t
+    finding.fleet.update(min_separation_m=min_sep, min_separation_pair=pair,
+                         min_separation_at_s=at)
+    return finding
