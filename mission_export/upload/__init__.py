@@ -34,10 +34,12 @@ The package, one concern a module (the names below are re-exported here):
 
 from mission_export.items import SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED
 from mission_export.upload.compare import (
+    StorageRules,
     command_has_location,
     compare_missions,
     mission_for_vehicle,
     sends_home_item,
+    storage_rules,
     unstored_differences,
     unstored_params,
     validate_mission,
@@ -83,5 +85,6 @@ __all__ = [
     "SpeedLimitRule", "UploadOptions", "UploadResult", "UploadTransfer", "VehicleSession",
     "command_has_location", "compare_missions", "mission_for_vehicle", "sends_home_item",
     "speed_commands", "speed_limit_rule", "unstored_differences", "unstored_params",
+    "StorageRules", "storage_rules",
     "upload_mission", "upload_missions", "validate_mission",
 ]

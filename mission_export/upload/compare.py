@@ -8,11 +8,12 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Collection, Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mission_export.items import (
+    CMD_NAV_TAKEOFF,
     CMD_NAV_WAYPOINT,
     MISSION_TYPE_MISSION,
     MissionItemInt,
@@ -86,20 +87,61 @@ def command_has_location(command: int) -> bool:
     return True if entry is None else bool(getattr(entry, "has_location", True))
 
 
+@dataclass(frozen=True)
+class StorageRules:
+    """What one autopilot keeps of an uploaded mission, beyond the common normalisation
+    of `compare_missions` (frames as their plain twins, no frame/position for commands
+    without a location, float32 params).
+
+    unstored: command -> param indices (1-4) it accepts but does not keep (reads back
+    as 0); those are not compared, and a non-zero value sent there is reported by
+    `unstored_differences` for a warning. instead: what the autopilot flies by instead
+    (the warning says it).
+    """
+
+    label: str
+    unstored: Mapping[int, frozenset[int]] = field(default_factory=dict)
+    instead: str = ""
+
+
 # ArduPilot's AP_Mission keeps NAV_WAYPOINT's acceptance and pass-by radius (param2,
 # param3) only in ArduPlane builds; every other vehicle (ArduCopter, Rover, Sub) reads
 # them back as 0 and uses its WP_RADIUS_M parameter instead.
 ARDUPILOT_NON_PLANE_UNSTORED = {CMD_NAV_WAYPOINT: frozenset({2, 3})}
+# PX4 (measured on PX4 SITL, fixed wing and multicopter alike; docs/calibration.md
+# "PX4 mission storage"): NAV_TAKEOFF keeps only its yaw (param4) and position, so the
+# pitch (param1) and the empty param2/param3 read back as 0: a fixed-wing takeoff climbs
+# at FW_TKO_PITCH_MIN. NAV_WAYPOINT's pass-by radius (param3) is not kept. Everything
+# else this project writes is kept: the waypoint's hold, acceptance radius (param2, 0 =
+# NAV_ACC_RAD) and yaw, DO_CHANGE_SPEED's four params (NaN included), loiter radii.
+PX4_UNSTORED = {CMD_NAV_TAKEOFF: frozenset({1, 2, 3}), CMD_NAV_WAYPOINT: frozenset({3})}
+
+ARDUPILOT_RULES = StorageRules("ArduPilot")
+ARDUPILOT_NON_PLANE_RULES = StorageRules(
+    "ArduPilot (not a plane)", ARDUPILOT_NON_PLANE_UNSTORED,
+    "it uses its own WP_RADIUS_M for NAV_WAYPOINT")
+PX4_RULES = StorageRules(
+    "PX4", PX4_UNSTORED,
+    "a fixed-wing takeoff climbs at FW_TKO_PITCH_MIN; waypoints pass by at NAV_ACC_RAD "
+    "or the item's acceptance radius")
+GENERIC_RULES = StorageRules("MAVLink")
+
+
+def storage_rules(identity: VehicleIdentity) -> StorageRules:
+    """The storage rules of this autopilot (by HEARTBEAT autopilot and type); any
+    other autopilot is held to the whole mission as sent."""
+    from mission_export.upload.speed_limits import PLANE_TYPES
+
+    if identity.autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        return ARDUPILOT_RULES if identity.mav_type in PLANE_TYPES else ARDUPILOT_NON_PLANE_RULES
+    if identity.autopilot == mavlink2.MAV_AUTOPILOT_PX4:
+        return PX4_RULES
+    return GENERIC_RULES
 
 
 def unstored_params(identity: VehicleIdentity) -> dict[int, frozenset[int]]:
     """command -> param indices (1-4) this autopilot accepts but does not keep."""
-    from mission_export.upload.speed_limits import PLANE_TYPES
-
-    if identity.autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA and \
-            identity.mav_type not in PLANE_TYPES:
-        return dict(ARDUPILOT_NON_PLANE_UNSTORED)
-    return {}
+    return dict(storage_rules(identity).unstored)
 
 
 def unstored_differences(sent: Sequence[MissionItemInt], read: Sequence[MissionItemInt],
@@ -110,7 +152,8 @@ def unstored_differences(sent: Sequence[MissionItemInt], read: Sequence[MissionI
         for index in sorted(unstored.get(a.command, ())):
             pa, pb = a.params[index - 1], b.params[index - 1]
             if a.command == b.command and not _same_param(pa, pb):
-                lost.append(f"seq {a.seq} param{index} {pa:g} -> {pb:g}")
+                name = enum_name("MAV_CMD", a.command, prefix="MAV_CMD_")
+                lost.append(f"seq {a.seq} {name} param{index} {pa:g} -> {pb:g}")
     return lost
 
 
@@ -118,11 +161,13 @@ def compare_missions(sent: Sequence[MissionItemInt], read: Sequence[MissionItemI
                      skip_home: bool, alt_tol_m: float = 0.011,
                      unstored: Mapping[int, Collection[int]] | None = None) -> list[str]:
     """Differences between the items sent and the items read back, normalised
-    as ArduPilot stores them: *_INT frames as their plain twins; for commands
+    as ArduPilot and PX4 store them: *_INT frames as their plain twins (ArduPilot
+    reads back 3 for 6, PX4 6 for 3); for commands
     without a location (DO_CHANGE_SPEED, ...) frame and x/y/z are not stored;
     item 0 reads back as the autopilot's own home when `skip_home`; a NaN param
     (MAVLink: "not set, use the default") matches whatever the autopilot reports.
-    Altitudes are stored in cm by ArduPilot: `alt_tol_m` covers the rounding.
+    Altitudes are stored in cm by ArduPilot and as float32 by PX4: `alt_tol_m` covers
+    the rounding. Latitude and longitude must come back exactly (both keep 1e-7 deg).
     unstored: command -> param indices the autopilot does not keep (`unstored_params`),
     not compared."""
     differences: list[str] = []

@@ -23,6 +23,7 @@ from mission_export.upload.compare import (
     item_from_message,
     mission_for_vehicle,
     sends_home_item,
+    storage_rules,
     unstored_differences,
     unstored_params,
     validate_mission,
@@ -231,15 +232,16 @@ class VehicleSession:
         self.items_sent = len(mission)
         if not self.options.verify:
             return len(mission), False
-        unstored = unstored_params(self.identity)
+        rules = storage_rules(self.identity)
         read = self.read_mission()
-        differences = compare_missions(mission, read, skip_home=skip_home, unstored=unstored)
+        differences = compare_missions(mission, read, skip_home=skip_home,
+                                       unstored=rules.unstored)
         if differences:
             raise ReadbackMismatchError(self.vehicle, differences)
-        lost = unstored_differences(mission, read, unstored)
+        lost = unstored_differences(mission, read, rules.unstored)
         if lost:
             self.warnings.append(
                 f"not stored by {self.identity.autopilot_name} {self.identity.type_name} "
-                f"(it uses its own WP_RADIUS_M): NAV_WAYPOINT radius {', '.join(lost)}")
+                f"({rules.instead}): {', '.join(lost)}")
         return len(mission), True
 

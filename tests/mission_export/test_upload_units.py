@@ -213,7 +213,7 @@ def test_arducopter_does_not_keep_the_waypoint_radius():
     px4 = identity(mavlink2.MAV_AUTOPILOT_PX4, mavlink2.MAV_TYPE_QUADROTOR)
     assert compare_missions(items, read, skip_home=True, unstored=unstored_params(copter)) == []
     assert unstored_differences(items, read, unstored_params(copter)) == [
-        "seq 4 param2 2 -> 0"]
+        "seq 4 NAV_WAYPOINT param2 2 -> 0"]
     for other in (plane, px4):  # they keep it: a lost radius is a difference
         assert compare_missions(items, read, skip_home=True, unstored=unstored_params(other)) \
             == ["seq 4: param2 sent 2.0, read back 0.0"]
