@@ -155,7 +155,8 @@ def run_pipeline(
         # (multirotor) speed = the commanded speed
         files[f"{m.uav_id}.plan"] = format_plan(
             m.items, vehicle_type=missions.vehicle_type,  # type: ignore[arg-type]
-            cruise_speed_mps=m.speed_mps, hover_speed_mps=m.speed_mps).encode()
+            cruise_speed_mps=m.speed_mps, hover_speed_mps=m.speed_mps,
+            firmware=m.autopilot).encode()  # type: ignore[arg-type]
     if plot:
         files["plot.png"] = plan_png(scenario, result, tracks)
     return PlanOutput(result=result, missions=missions, files=files)

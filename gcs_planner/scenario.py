@@ -214,8 +214,15 @@ PointIn = Annotated[
 ]
 
 
+# Which autopilot and airframe a UAV is (its vehicle profile, gcs_planner.vehicles.VEHICLES):
+# the timing model and the mission's conventions follow it. None: ArduPilot, of the
+# mission's vehicle_type.
+VehicleName = Literal["arduplane", "arducopter", "px4-plane", "px4-quad"]
+
+
 class UAV(_Strict):
-    """One vehicle: start and target as [x_km, y_km, z_m], speed range, safe height."""
+    """One vehicle: start and target as [x_km, y_km, z_m], speed range, safe height,
+    and optionally which autopilot/airframe it is (`vehicle`)."""
 
     id: Annotated[str, Field(strict=True, pattern=UAV_ID_PATTERN)]
     start: PointIn
@@ -225,6 +232,7 @@ class UAV(_Strict):
     # Longest hold (loiter after takeoff) this UAV may fly to meet the common arrival
     # time; None: the mission's max_hold_s. 0: it may not hold.
     max_hold_s: Annotated[Num, Field(ge=0.0, le=86400.0)] | None = None
+    vehicle: VehicleName | None = None
 
     @field_validator("id")
     @classmethod
@@ -397,6 +405,21 @@ class Scenario(_Strict):
                                  "their mission files would collide on case-insensitive "
                                  "file systems (Windows, macOS)")
             seen[uav.id.casefold()] = uav.id
+        from gcs_planner.vehicles import VEHICLES
+
+        for i, uav in enumerate(self.fleet):
+            kind = VEHICLES[uav.vehicle].vehicle_type if uav.vehicle else None
+            if kind is not None and kind != self.mission.vehicle_type:
+                raise ValueError(
+                    f"fleet.{i}.vehicle ({uav.id}): {uav.vehicle!r} is a {kind} vehicle but "
+                    f"mission.vehicle_type is {self.mission.vehicle_type!r} (a fleet shares "
+                    "one vehicle type; its UAVs may differ in autopilot)")
+            if uav.vehicle is not None and VEHICLES[uav.vehicle].autopilot == "px4" and \
+                    self.mission.altitude_frame == "terrain":
+                raise ValueError(
+                    f"fleet.{i}.vehicle ({uav.id}): PX4 refuses the terrain altitude frame "
+                    "(MAV_MISSION_UNSUPPORTED_FRAME): use mission.altitude_frame "
+                    "\"relative\" or \"amsl\"")
         try:
             model = terrain_for(self)
         except TerrainCoverageError as exc:

@@ -145,15 +145,18 @@ def common_arrival_time(lo_s: np.ndarray, hi_s: np.ndarray
 
 
 def schedule_fleet(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, tuple[float, float]],
-                   profile: VehicleProfile, origin_alt_amsl_m: float, *,
+                   profile: VehicleProfile | Mapping[str, VehicleProfile],
+                   origin_alt_amsl_m: float, *,
                    max_hold_s: Mapping[str, float] | None = None,
                    hold_step_s: float = HOLD_STEP_S,
                    radius_from_speed: bool = False) -> FleetSchedule:
     """The fleet's schedule (module docstring's rule).
 
     routes: uav id -> its route (fleet order); speed_ranges_mps: uav id -> the
-    scenario's mean ground speed range [vmin, vmax]. max_hold_s: uav id -> the longest
-    hold it may fly to meet T* (None or missing: no limit; 0: it arrives early);
+    scenario's mean ground speed range [vmin, vmax]. profile: the vehicle profile, or
+    uav id -> its own (a fleet mixing autopilots: each UAV timed by its profile).
+    max_hold_s: uav id -> the longest hold it may fly to meet T* (None or missing: no
+    limit; 0: it arrives early);
     hold_step_s: holds are whole multiples of it, rounded up (0: any length). A hold
     is a repeated vertex at the end of the climb (`Route.checked_from_index`: the
     export's end of the climb, the planner's P1). radius_from_speed: each
@@ -167,22 +170,30 @@ def schedule_fleet(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, t
     radii = {uid: r.acceptance_radius_m for uid, r in routes.items()}
     schedule = _schedule(routes, speed_ranges_mps, profile, origin_alt_amsl_m, radii, caps,
                          hold_step_s)
-    if radius_from_speed and profile.acceptance_time_s is not None:
-        radii = {u.uav_id: float(np.clip(round(profile.acceptance_time_s
-                                               * u.final_ground_speed_mps),
-                                         1.0, MAX_ACCEPTANCE_RADIUS_M))
+    timed = {u.uav_id: _profile(profile, u.uav_id).acceptance_time_s for u in schedule.uavs}
+    if radius_from_speed and any(t is not None for t in timed.values()):
+        radii = {u.uav_id: radii[u.uav_id] if timed[u.uav_id] is None
+                 else float(np.clip(round(timed[u.uav_id] * u.final_ground_speed_mps),
+                                    1.0, MAX_ACCEPTANCE_RADIUS_M))
                  for u in schedule.uavs}
         schedule = _schedule(routes, speed_ranges_mps, profile, origin_alt_amsl_m, radii, caps,
                              hold_step_s)
     return schedule
 
 
+def _profile(profile: VehicleProfile | Mapping[str, VehicleProfile],
+             uav_id: str) -> VehicleProfile:
+    return profile if isinstance(profile, VehicleProfile) else profile[uav_id]
+
+
 def _schedule(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, tuple[float, float]],
-              profile: VehicleProfile, alt0: float, radii: Mapping[str, float],
-              caps: Mapping[str, float], step_s: float) -> FleetSchedule:
+              profiles: VehicleProfile | Mapping[str, VehicleProfile], alt0: float,
+              radii: Mapping[str, float], caps: Mapping[str, float],
+              step_s: float) -> FleetSchedule:
     windows: dict[str, tuple[float, float]] = {}
     ratios: dict[str, float] = {}
     for uid, r in routes.items():
+        profile = _profile(profiles, uid)
         windows[uid], ratios[uid] = arrival_window(
             r.points_km, speed_ranges_mps[uid], cruise_start_index=r.cruise_start_index,
             takeoff_alt_m=r.takeoff_alt_m, profile=profile, origin_alt_amsl_m=alt0,
@@ -200,6 +211,7 @@ def _schedule(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, tuple[
 
     uavs = []
     for uid, r in routes.items():
+        profile = _profile(profiles, uid)
         late = windows[uid][1]
         gap_s = t_star - late
         hold_s = 0.0

@@ -65,6 +65,8 @@ class VehicleProfile:
     bank_limit_deg: the bank of its tightest turn (ArduPlane ROLL_LIMIT_DEG), giving
         the minimum turn radius v^2 / (g tan(bank)) (gcs_planner.turns); None: it
         may stop and turn (multirotor). A scenario's limits.max_bank_deg overrides it.
+    autopilot: whose conventions the mission follows, "ardupilot" or "px4" (PX4: no
+        terrain frame, the takeoff pitch is the autopilot's FW_TKO_PITCH_MIN).
     """
 
     vehicle_type: Literal["fixed_wing", "multirotor", "point_mass"]
@@ -83,6 +85,7 @@ class VehicleProfile:
     tas_ratio_per_m: float
     residual_s: float
     bank_limit_deg: float | None = None
+    autopilot: Literal["ardupilot", "px4"] = "ardupilot"
 
     def min_turn_radius_m(self, speed_mps: np.ndarray | float) -> np.ndarray:
         """The tightest turn (m) at true airspeeds speed_mps (0: stops and turns)."""
@@ -92,7 +95,7 @@ class VehicleProfile:
 
     def takeoff_gradient(self) -> float | None:
         """Height gained over ground run in the first measured takeoff (None: vertical)."""
-        if not self.takeoff_table:
+        if not self.takeoff_table or self.takeoff_table[0].distance_m <= 0.0:
             return None
         first = self.takeoff_table[0]
         return first.alt_m / first.distance_m
@@ -183,6 +186,67 @@ POINT_MASS = VehicleProfile(
     residual_s=0.0,
 )
 
+# PX4 SITL (PX4 main 1.17.0-dev, SIH `quadx`), fitted by bench/calibrate_px4.py
+# (docs/calibration.md "PX4 multicopter"): NAV_TAKEOFF climbs vertically, not linearly in
+# the altitude (ramped; faster than MPC_TKO_SPEED above a few metres), then the quad turns
+# to face the first waypoint (3.5 s, folded into the takeoff times) and accelerates at an
+# effective 2.45 m/s^2 (jerk-limited); the cruise holds DO_CHANGE_SPEED's ground speed; a
+# waypoint counts as reached at its param2 radius (NAV_ACC_RAD when 0).
+PX4_QUAD_FACE_S = 3.5
+PX4_MULTIROTOR = VehicleProfile(
+    vehicle_type="multirotor",
+    speed_type="ground_speed",
+    takeoff_pitch_deg=None,
+    takeoff_table=(
+        TakeoffSample(alt_m=20.0, time_s=20.2 + PX4_QUAD_FACE_S, distance_m=0.0),
+        TakeoffSample(alt_m=40.0, time_s=25.45 + PX4_QUAD_FACE_S, distance_m=0.0),
+        TakeoffSample(alt_m=60.0, time_s=35.2 + PX4_QUAD_FACE_S, distance_m=0.0),
+    ),
+    takeoff_alt_range_m=(20.0, 300.0),  # below 20 m not measured
+    climb_rate_mps=0.0,
+    acceleration_mps2=2.45,
+    speed_limits_mps=(0.5, 12.0),  # MPC_XY_VEL_MAX
+    acceptance_radius_m=2.0,  # NAV_ACC_RAD
+    acceptance_time_s=None,
+    loiter_radius_m=0.0,
+    tas_ratio_at_m=0.0,
+    tas_ratio=1.0,
+    tas_ratio_per_m=0.0,
+    # not modelled: mid-leg ground speed 0.94-0.99 of the command, 3-4 s a 90 deg
+    # corner, descents slower than the 3-D leg at the commanded speed; three planned PX4
+    # quads arrived 3.1 s apart (docs/calibration.md "PX4 multicopter")
+    residual_s=3.5,
+    autopilot="px4",
+)
+
+# PX4 SITL, SIH `airplane` (docs/calibration.md "PX4 fixed wing"): the takeoff climbs at
+# full throttle and FW_TKO_PITCH_MIN (10 deg) at ~12.5 m/s whatever the commanded speed:
+# 30 / 60 m took ~13 / ~25 s over ~165 / ~316 m. DO_CHANGE_SPEED's airspeed within
+# FW_AIRSPD_MIN..MAX (10..20 m/s). The cruise is not calibrated: on this SIH build the
+# plane stalls when the takeoff hands over to the mission (docs/calibration.md).
+PX4_FIXED_WING = VehicleProfile(
+    vehicle_type="fixed_wing",
+    speed_type="airspeed",
+    takeoff_pitch_deg=None,  # PX4 does not keep NAV_TAKEOFF's pitch: FW_TKO_PITCH_MIN
+    takeoff_table=(
+        TakeoffSample(alt_m=30.0, time_s=13.0, distance_m=165.0),
+        TakeoffSample(alt_m=60.0, time_s=25.0, distance_m=316.0),
+    ),
+    takeoff_alt_range_m=(30.0, 200.0),
+    climb_rate_mps=0.0,
+    acceleration_mps2=None,
+    speed_limits_mps=(10.0, 20.0),  # FW_AIRSPD_MIN / FW_AIRSPD_MAX
+    acceptance_radius_m=10.0,  # NAV_ACC_RAD
+    acceptance_time_s=None,
+    loiter_radius_m=80.0,  # NAV_LOITER_RAD
+    tas_ratio_at_m=0.0,
+    tas_ratio=1.0,
+    tas_ratio_per_m=0.0,
+    residual_s=3.0,
+    bank_limit_deg=50.0,  # PX4 FW_R_LIM default
+    autopilot="px4",
+)
+
 PROFILES: dict[str, VehicleProfile] = {"fixed_wing": FIXED_WING, "multirotor": MULTIROTOR}
 
 
@@ -193,3 +257,24 @@ def profile_for(vehicle_type: str) -> VehicleProfile:
         raise ValueError(
             f"vehicle_type {vehicle_type!r} has no profile; known: {sorted(PROFILES)}"
         ) from None
+
+
+# The per-UAV `vehicle` of a scenario (gcs_planner.scenario.VehicleName) -> its profile.
+VEHICLES: dict[str, VehicleProfile] = {
+    "arduplane": FIXED_WING,
+    "arducopter": MULTIROTOR,
+    "px4-plane": PX4_FIXED_WING,
+    "px4-quad": PX4_MULTIROTOR,
+}
+
+
+def uav_profile(vehicle: str | None, vehicle_type: str) -> VehicleProfile:
+    """A UAV's profile: its named `vehicle`, else the ArduPilot profile of the
+    mission's vehicle type."""
+    if vehicle is None:
+        return profile_for(vehicle_type)
+    try:
+        return VEHICLES[vehicle]
+    except KeyError:
+        raise ValueError(f"vehicle {vehicle!r} has no profile; known: {sorted(VEHICLES)}"
+                         ) from None

@@ -11,10 +11,11 @@ from mission_export.waypoints import write_waypoints
 
 
 def write_mission_files(directory: str | Path, missions: MissionSet, *,
-                        firmware: Literal["ardupilot", "px4"] = "ardupilot") -> list[Path]:
+                        firmware: Literal["ardupilot", "px4"] | None = None) -> list[Path]:
     """Write every UAV's `.waypoints` (QGC WPL 110) and `.plan` into `directory`
     (created if missing); returns the paths written. The .plan's cruise (fixed wing)
-    or hover (multirotor) speed is the UAV's commanded speed."""
+    or hover (multirotor) speed is the UAV's commanded speed; its firmwareType is
+    `firmware`, default each UAV's own autopilot (`UAVMission.autopilot`)."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -24,6 +25,6 @@ def write_mission_files(directory: str | Path, missions: MissionSet, *,
         plan = out / f"{m.uav_id}.plan"
         write_plan(plan, m.items, vehicle_type=missions.vehicle_type,  # type: ignore[arg-type]
                    cruise_speed_mps=m.speed_mps, hover_speed_mps=m.speed_mps,
-                   firmware=firmware)
+                   firmware=firmware or m.autopilot)  # type: ignore[arg-type]
         written += [wp, plan]
     return written

@@ -46,6 +46,7 @@ class UAVMission:
     takeoff_alt_m: float
     acceptance_radius_m: float
     home_alt_amsl_m: float
+    autopilot: str = "ardupilot"  # whose conventions the items follow ("ardupilot", "px4")
 
 
 @dataclass(frozen=True)

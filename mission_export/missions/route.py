@@ -15,7 +15,7 @@ from gcs_planner.result import FlightTrack
 from gcs_planner.scenario import Scenario
 from gcs_planner.schedule import route_times
 from gcs_planner.timing import FlightTimes
-from gcs_planner.vehicles import VehicleProfile, profile_for
+from gcs_planner.vehicles import VehicleProfile, profile_for, uav_profile
 from mission_export.geodesy import geodetic_to_local
 from mission_export.items import (
     CMD_DO_CHANGE_SPEED,
@@ -187,7 +187,11 @@ def track_from_items(scenario: Scenario, uav_id: str, items: Sequence[MissionIte
                      profile: VehicleProfile | None = None,
                      _xy_cache: dict[tuple[int, int], tuple[float, float]] | None = None
                      ) -> tuple[FlightTrack, FlightTimes]:
-    """The timed track a mission encodes, and its timing (arrival at the radius)."""
+    """The timed track a mission encodes, and its timing (arrival at the radius).
+    profile: default the UAV's own (its `vehicle` in the scenario)."""
+    if profile is None:
+        uav = next((u for u in scenario.fleet if u.id == uav_id), None)
+        profile = uav_profile(uav.vehicle if uav else None, scenario.mission.vehicle_type)
     route = route_from_items(scenario, items, profile, _xy_cache)
     times = times_from_route(route, scenario, profile=profile)
     track = FlightTrack(uav_id=uav_id, points_km=route.points_km, times_s=times.times_s,

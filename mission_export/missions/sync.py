@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from gcs_planner.result import PlanResult, Point3
 from gcs_planner.scenario import UAV, Scenario
 from gcs_planner.schedule import FleetSchedule, schedule_fleet
-from gcs_planner.vehicles import VehicleProfile
+from gcs_planner.vehicles import VehicleProfile, uav_profile
 from mission_export.items import (
     MissionItemInt,
 )
@@ -37,6 +37,7 @@ class DraftUAV:
     uav: UAV
     items: list[MissionItemInt]  # geometry only: placeholder speed, no hold
     route: Route  # read back from `items`
+    profile: VehicleProfile  # the UAV's own (its `vehicle`) unless one was forced
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,7 @@ class MissionDraft:
     """Every UAV's mission geometry and the route it flies, before the schedule."""
 
     scenario: Scenario
-    profile: VehicleProfile
+    profile: VehicleProfile  # the mission's vehicle type's (or the forced one)
     uavs: list[DraftUAV]
     notes: list[str]
     xy_cache: dict[tuple[int, int], tuple[float, float]]
@@ -53,6 +54,10 @@ class MissionDraft:
     def routes(self) -> dict[str, Route]:
         return {d.uav.id: d.route for d in self.uavs}
 
+    @property
+    def profiles(self) -> dict[str, VehicleProfile]:
+        return {d.uav.id: d.profile for d in self.uavs}
+
 
 def draft_missions(scenario: Scenario,
                    paths_km: Mapping[str, Sequence[Point3]] | PlanResult,
@@ -60,12 +65,23 @@ def draft_missions(scenario: Scenario,
     """The items of every UAV's path (no speed, no hold yet) and the routes they fly.
 
     paths_km: uav id -> [start, P1..Pn, target] local points (PlanResult's waypoints_km);
-        a PlanResult itself is accepted too. profile: default from
-        scenario.mission.vehicle_type.
+        a PlanResult itself is accepted too. profile: one profile forced on every UAV;
+        default each UAV's own (its `vehicle`, else the ArduPilot profile of
+        scenario.mission.vehicle_type), so a fleet may mix autopilots.
     """
     if isinstance(paths_km, PlanResult):
         paths_km = {u.id: u.waypoints_km for u in paths_km.uavs}
-    ctx = BuildContext(scenario, profile)
+    contexts: dict[int, BuildContext] = {}
+
+    def context_of(uav: UAV | None) -> BuildContext:
+        if profile is not None:
+            prof = profile
+        else:
+            prof = uav_profile(uav.vehicle if uav else None, scenario.mission.vehicle_type)
+        if id(prof) not in contexts:
+            contexts[id(prof)] = BuildContext(scenario, prof)
+        return contexts[id(prof)]
+
     ids = [u.id for u in scenario.fleet]
     missing = [i for i in ids if i not in paths_km]
     extra = [i for i in paths_km if i not in ids]
@@ -76,6 +92,7 @@ def draft_missions(scenario: Scenario,
     cache: dict[tuple[int, int], tuple[float, float]] = {}
     notes: list[str] = []
     for uav in scenario.fleet:
+        ctx = context_of(uav)
         pts = check_path(uav, paths_km[uav.id])
         above = pts[0, 2] - float(ctx.ground(pts[0, 0], pts[0, 1]))
         if above > START_ABOVE_GROUND_NOTE_M:
@@ -94,10 +111,10 @@ def draft_missions(scenario: Scenario,
             except SmoothingError as exc:
                 notes.append(f"{exc}: path kept unsmoothed")
         items, _, _ = geometry_items(ctx, uav, pts)
-        drafts.append(DraftUAV(uav=uav, items=items,
+        drafts.append(DraftUAV(uav=uav, items=items, profile=ctx.profile,
                                route=route_from_items(scenario, items, ctx.profile, cache)))
-    return MissionDraft(scenario=scenario, profile=ctx.profile, uavs=drafts, notes=notes,
-                        xy_cache=cache)
+    return MissionDraft(scenario=scenario, profile=context_of(None).profile, uavs=drafts,
+                        notes=notes, xy_cache=cache)
 
 
 def schedule_missions(draft: MissionDraft) -> FleetSchedule:
@@ -108,7 +125,7 @@ def schedule_missions(draft: MissionDraft) -> FleetSchedule:
     "reached" event."""
     scenario = draft.scenario
     return schedule_fleet(
-        draft.routes, {u.id: u.speed_mps for u in scenario.fleet}, draft.profile,
+        draft.routes, {u.id: u.speed_mps for u in scenario.fleet}, draft.profiles,
         scenario.origin.alt_amsl_m,
         max_hold_s=dict(zip((u.id for u in scenario.fleet), scenario.hold_limits_s(),
                             strict=True)) if scenario.mission.window_gap == "loiter" else None,
@@ -120,26 +137,26 @@ def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSe
     figure of the result (arrivals, spread, length, track) is recomputed from the
     items, so it is what the files encode. Raises MissionBuildError (WindowGapError when
     the windows do not meet and window_gap is "refuse") with the UAV and the numbers."""
-    scenario, p = draft.scenario, draft.profile
+    scenario = draft.scenario
     notes = list(draft.notes)
     if schedule.gap is not None:
         if scenario.mission.window_gap == "refuse":
             raise WindowGapError(schedule.gap + "; set mission.window_gap to \"loiter\" to "
                                  "hold the early UAVs after takeoff")
         notes.append(schedule.gap + "; the early UAVs hold (NAV_LOITER_TIME) after takeoff")
-    vlo, vhi = p.speed_limits_mps
     for d in draft.uavs:
-        s = schedule.uav(d.uav.id)
+        s, p = schedule.uav(d.uav.id), d.profile
+        vlo, vhi = p.speed_limits_mps
         if not vlo <= s.speed_mps <= vhi:
             raise MissionBuildError(
                 f"{s.uav_id}: the synchronised command {s.speed_mps:.2f} m/s is outside the "
-                f"{p.vehicle_type} limits [{vlo}, {vhi}] m/s (scenario speeds "
-                f"{list(d.uav.speed_mps)} m/s ground speed, ratio {s.ratio:.4f})")
+                f"{p.vehicle_type} limits [{vlo}, {vhi}] m/s ({p.autopilot} profile; scenario "
+                f"speeds {list(d.uav.speed_mps)} m/s ground speed, ratio {s.ratio:.4f})")
 
     missions = []
     for d in draft.uavs:
         uid = d.uav.id
-        s = schedule.uav(uid)
+        s, p = schedule.uav(uid), d.profile
         final = finalise_items(d.items, s.speed_mps, s.hold_s, p.loiter_radius_m,
                                s.acceptance_radius_m)
         track, times = track_from_items(scenario, uid, final, p, _xy_cache=draft.xy_cache)
@@ -149,17 +166,18 @@ def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSe
             arrival_s=times.arrival_s, length_m=polyline_length_m(track.points_km),
             track=track, time_window_s=s.time_window_s, loiter_s=s.hold_s,
             takeoff_alt_m=d.route.takeoff_alt_m, acceptance_radius_m=s.acceptance_radius_m,
-            home_alt_amsl_m=final[0].z))
+            home_alt_amsl_m=final[0].z, autopilot=p.autopilot))
 
     arrivals = [m.arrival_s for m in missions]
-    residual = max(p.residual_s + (p.loiter_radius_m / m.ground_speed_mps
-                                   if m.loiter_s > 0 else 0.0) for m in missions)
+    residual = max(d.profile.residual_s + (d.profile.loiter_radius_m / m.ground_speed_mps
+                                           if m.loiter_s > 0 else 0.0)
+                   for d, m in zip(draft.uavs, missions, strict=True))
     return MissionSet(
         missions=missions, arrival_time_s=schedule.t_star,
         arrival_spread_s=max(arrivals) - min(arrivals), residual_uncertainty_s=residual,
         loiter_s={m.uav_id: m.loiter_s for m in missions},
         common_window_s=schedule.common_window_s,
-        vehicle_type=p.vehicle_type, altitude_frame=scenario.mission.altitude_frame,
+        vehicle_type=draft.profile.vehicle_type, altitude_frame=scenario.mission.altitude_frame,
         notes=notes)
 
 

@@ -40,6 +40,7 @@ from mission_export.upload.compare import (
     mission_for_vehicle,
     sends_home_item,
     storage_rules,
+    takeoff_landing_problem,
     unstored_differences,
     unstored_params,
     validate_mission,
@@ -49,6 +50,7 @@ from mission_export.upload.errors import (
     ConnectionFailedError,
     InvalidMissionError,
     MissionAckError,
+    MissionRequirementError,
     MissionTimeoutError,
     MissionUploadError,
     NoHeartbeatError,
@@ -85,6 +87,6 @@ __all__ = [
     "SpeedLimitRule", "UploadOptions", "UploadResult", "UploadTransfer", "VehicleSession",
     "command_has_location", "compare_missions", "mission_for_vehicle", "sends_home_item",
     "speed_commands", "speed_limit_rule", "unstored_differences", "unstored_params",
-    "StorageRules", "storage_rules",
+    "StorageRules", "storage_rules", "takeoff_landing_problem", "MissionRequirementError",
     "upload_mission", "upload_missions", "validate_mission",
 ]

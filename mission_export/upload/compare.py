@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from mission_export.items import (
+    CMD_NAV_LAND,
     CMD_NAV_TAKEOFF,
     CMD_NAV_WAYPOINT,
     MISSION_TYPE_MISSION,
@@ -226,3 +227,24 @@ def item_from_message(msg) -> MissionItemInt:  # noqa: ANN001 (pymavlink message
         param3=msg.param3, param4=msg.param4, x=x, y=y, z=msg.z,
         mission_type=getattr(msg, "mission_type", MISSION_TYPE_MISSION))
 
+
+
+# PX4's MIS_TKO_LAND_REQ (mission feasibility check): which of a takeoff and a landing a
+# mission must have before PX4 starts it. 5 is 4 on the ground (where a mission starts).
+TAKEOFF_LANDING_PARAM = "MIS_TKO_LAND_REQ"
+_LANDINGS = frozenset({CMD_NAV_LAND, mavlink2.MAV_CMD_NAV_VTOL_LAND})
+_TAKEOFFS = frozenset({CMD_NAV_TAKEOFF, mavlink2.MAV_CMD_NAV_VTOL_TAKEOFF})
+
+
+def takeoff_landing_problem(requirement: int, mission: Sequence[MissionItemInt]) -> str | None:
+    """Why PX4 with this MIS_TKO_LAND_REQ would refuse to start `mission`, or None."""
+    takeoff = any(it.command in _TAKEOFFS for it in mission)
+    landing = any(it.command in _LANDINGS for it in mission)
+    if requirement in (1, 3) and not takeoff:
+        return "a takeoff is required and the mission has no NAV_TAKEOFF"
+    if requirement in (2, 3) and not landing:
+        return "a landing is required and the mission has no NAV_LAND"
+    if requirement in (4, 5) and takeoff != landing:
+        return ("a takeoff and a landing are required together and the mission has a "
+                + ("takeoff but no NAV_LAND" if takeoff else "landing but no NAV_TAKEOFF"))
+    return None

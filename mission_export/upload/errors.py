@@ -52,6 +52,19 @@ class MissionAckError(MissionUploadError):
         super().__init__(vehicle, stage, detail, code=enum_name("MAV_MISSION_RESULT", result))
 
 
+class MissionRequirementError(MissionUploadError):
+    """The autopilot would refuse to start this mission (PX4's MIS_TKO_LAND_REQ asks
+    for a takeoff and/or a landing the mission does not have); `param` and `value`
+    are what was read."""
+
+    code = "MIS_TKO_LAND_REQ"
+
+    def __init__(self, vehicle: str, detail: str, *, param: str, value: int) -> None:
+        self.param = param
+        self.value = value
+        super().__init__(vehicle, "preflight", detail)
+
+
 class SpeedLimitError(MissionUploadError):
     """A DO_CHANGE_SPEED lies outside the autopilot's limits.
 

@@ -18,12 +18,14 @@ from mission_export.items import MISSION_TYPE_MISSION, MissionItemInt
 from mission_export.mavlink_link import LinkError, MavlinkLink, VehicleIdentity
 from mission_export.upload import speed_limits
 from mission_export.upload.compare import (
+    TAKEOFF_LANDING_PARAM,
     ack_text,
     compare_missions,
     item_from_message,
     mission_for_vehicle,
     sends_home_item,
     storage_rules,
+    takeoff_landing_problem,
     unstored_differences,
     unstored_params,
     validate_mission,
@@ -32,12 +34,14 @@ from mission_export.upload.errors import (
     ConnectionFailedError,
     InvalidMissionError,
     MissionAckError,
+    MissionRequirementError,
     MissionTimeoutError,
     NoHeartbeatError,
     ReadbackMismatchError,
 )
 from mission_export.upload.options import UploadOptions
 from mission_export.upload.transfer import UploadTransfer
+from mission_export.vehicle_params import read_param
 
 
 class VehicleSession:
@@ -148,6 +152,29 @@ class VehicleSession:
                                       "(an empty mission would be MISSION_CLEAR_ALL)")
         return mission
 
+    def check_takeoff_landing(self, mission: Sequence[MissionItemInt]) -> None:
+        """PX4 refuses to start a mission without the takeoff and/or landing its
+        MIS_TKO_LAND_REQ asks for (docs/upload.md): refuse it here, with the reason,
+        rather than have it accepted and then refused at the start. Other autopilots,
+        and a PX4 that does not answer for the parameter (a warning), are not checked."""
+        if self.identity.autopilot != mavlink2.MAV_AUTOPILOT_PX4:
+            return
+        opts = self.options
+        value = read_param(self.link, TAKEOFF_LANDING_PARAM, timeout_s=opts.param_timeout_s,
+                           retries=opts.param_retries)
+        if value is None:
+            self.warnings.append(f"{TAKEOFF_LANDING_PARAM} did not answer: takeoff/landing "
+                                 "requirement not checked")
+            return
+        problem = takeoff_landing_problem(int(round(value.value)), mission)
+        if problem is not None:
+            raise MissionRequirementError(
+                self.vehicle, f"{TAKEOFF_LANDING_PARAM} = {int(round(value.value))} "
+                f"({problem}); PX4 would accept the upload and refuse to start it. Plan "
+                "with mission.end_action \"land\" (a NAV_LAND at the target), or set "
+                f"{TAKEOFF_LANDING_PARAM} 0 on the vehicle",
+                param=TAKEOFF_LANDING_PARAM, value=int(round(value.value)))
+
     def check_speed_limits(self, mission: Sequence[MissionItemInt]) -> None:
         """Refuse (SpeedLimitError) or, with `set_speed_limits`, widen the
         autopilot's limits for every DO_CHANGE_SPEED; warn what is not checked."""
@@ -216,6 +243,7 @@ class VehicleSession:
         mission = self.prepare(items)
         if self.options.check_speed_limits or self.options.set_speed_limits:
             self.check_speed_limits(items)  # seq as in the file, whatever is uploaded
+        self.check_takeoff_landing(mission)
         skip_home = sends_home_item(self.identity, self.options.home_item)
         try:
             self.send_mission(mission)

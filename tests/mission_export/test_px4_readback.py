@@ -21,11 +21,15 @@ from mission_export.items import (
 )
 from mission_export.mavlink_link import VehicleIdentity
 from mission_export.upload import (
+    UploadOptions,
     compare_missions,
     mission_for_vehicle,
     storage_rules,
+    takeoff_landing_problem,
     unstored_differences,
+    upload_mission,
 )
+from tests.fakes.fake_vehicle import FakeVehicle, FakeVehicleConfig
 from tests.fakes.sample_missions import sample_mission
 
 INT_TWIN = {0: 5, 3: 6, 10: 11}  # PX4 reads the plain global frames back as *_INT
@@ -129,3 +133,59 @@ def test_a_lost_item_is_refused():
 def test_other_autopilots_keep_everything():
     generic = replace(PLANE, autopilot=mavlink2.MAV_AUTOPILOT_GENERIC)
     assert storage_rules(generic).unstored == {}
+
+
+# -- MIS_TKO_LAND_REQ ----------------------------------------------------------------
+@pytest.mark.parametrize("requirement, has_takeoff, has_landing, problem", [
+    (0, False, False, None), (0, True, False, None),
+    (1, True, False, None), (1, False, True, "a takeoff is required"),
+    (2, True, True, None), (2, True, False, "a landing is required"),
+    (3, True, True, None), (3, False, True, "a takeoff is required"),
+    (3, True, False, "a landing is required"),
+    (4, False, False, None), (4, True, True, None), (4, True, False, "takeoff but no NAV_LAND"),
+    (5, False, True, "landing but no NAV_TAKEOFF"),
+])
+def test_takeoff_landing_requirement(requirement, has_takeoff, has_landing, problem):
+    mission = px4_mission()
+    if not has_takeoff:
+        mission[0] = replace(mission[0], command=CMD_NAV_WAYPOINT)
+    if has_landing:
+        mission[-1] = replace(mission[-1], command=mavlink2.MAV_CMD_NAV_LAND)
+    found = takeoff_landing_problem(requirement, mission)
+    assert (found is None) if problem is None else (problem in found)
+
+
+def px4_plane(requirement: int | None) -> FakeVehicleConfig:
+    params = {} if requirement is None else {
+        "MIS_TKO_LAND_REQ": (float(requirement), mavlink2.MAV_PARAM_TYPE_INT32)}
+    return FakeVehicleConfig(autopilot=mavlink2.MAV_AUTOPILOT_PX4, legacy_requests=False,
+                             params=params)
+
+
+FAST = UploadOptions(heartbeat_timeout_s=3.0, request_timeout_s=0.4, total_timeout_s=10.0,
+                     param_timeout_s=0.2, param_retries=1, check_speed_limits=False)
+
+
+def test_px4_requiring_a_landing_refuses_a_mission_without_one_before_sending_it():
+    items = sample_mission(6)
+    with FakeVehicle(px4_plane(2)) as vehicle:
+        result = upload_mission(vehicle.connection, items, options=FAST, vehicle="uav1")
+        assert not result.accepted and result.error_code == "MIS_TKO_LAND_REQ"
+        assert result.stage == "preflight"
+        assert "MIS_TKO_LAND_REQ = 2 (a landing is required and the mission has no " \
+               "NAV_LAND)" in result.error
+        assert 'mission.end_action "land"' in result.error
+        assert vehicle.counts_received == []  # nothing was sent
+
+
+@pytest.mark.parametrize("requirement, landing", [(0, False), (2, True), (None, False)])
+def test_px4_takeoff_landing_requirement_met_uploads(requirement, landing):
+    items = sample_mission(6)
+    if landing:
+        last = items[-1]
+        items.append(replace(last, seq=len(items), command=mavlink2.MAV_CMD_NAV_LAND, z=0.0))
+    with FakeVehicle(px4_plane(requirement)) as vehicle:
+        result = upload_mission(vehicle.connection, items, options=FAST, vehicle="uav1")
+        assert result.ok, result.error
+        unchecked = [w for w in result.warnings if "MIS_TKO_LAND_REQ did not answer" in w]
+        assert len(unchecked) == (1 if requirement is None else 0)

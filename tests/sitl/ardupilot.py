@@ -187,7 +187,9 @@ class _Pilot:
 
     def prepare(self, wall_s: float) -> None:
         deadline = time.monotonic() + wall_s
-        link = self.link = MavLink(self.sitl.connection, label=self.label)
+        if self.link is None:  # a subclass may have opened it already
+            self.link = MavLink(self.sitl.connection, label=self.label)
+        link = self.link
         link.wait_heartbeat(max(1.0, deadline - time.monotonic()))
         for msg_id, hz in ((_M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, self.position_hz),
                            (_M.MAVLINK_MSG_ID_VFR_HUD, 5.0),
@@ -196,18 +198,28 @@ class _Pilot:
                            (_M.MAVLINK_MSG_ID_EKF_STATUS_REPORT, 1.0)):
             link.set_message_interval(msg_id, hz)
         state = {"gps": False, "ekf": False}
-
-        def ready(m: object) -> bool:
-            if m.get_type() == "GPS_RAW_INT":
-                state["gps"] = m.fix_type >= 3
-            elif m.get_type() == "EKF_STATUS_REPORT":
-                state["ekf"] = (m.flags & _EKF_NEEDED) == _EKF_NEEDED and not m.flags & _EKF_BAD
-            return state["gps"] and state["ekf"]
-
-        if link.pump(max(0.0, deadline - time.monotonic()), ready) is None:
+        if link.pump(max(0.0, deadline - time.monotonic()),
+                     lambda m: self.is_ready(m, state)) is None:
             raise self._fail("prearm", f"GPS fix / EKF position not ready within {wall_s:.0f} s "
                              f"(gps {state['gps']}, ekf {state['ekf']})")
         self.ready.set()
+
+    def is_ready(self, m: object, state: dict[str, bool]) -> bool:
+        """Whether the vehicle can arm, from the messages seen so far (`state`)."""
+        if m.get_type() == "GPS_RAW_INT":
+            state["gps"] = m.fix_type >= 3
+        elif m.get_type() == "EKF_STATUS_REPORT":
+            state["ekf"] = (m.flags & _EKF_NEEDED) == _EKF_NEEDED and not m.flags & _EKF_BAD
+        return state["gps"] and state["ekf"]
+
+    def start(self) -> None:
+        """The commands that start the takeoff; t = 0 is the ack of the last one."""
+        if self.sitl.vehicle == "plane":  # arm, then AUTO: the takeoff starts at AUTO
+            self._arm(30.0)
+            self._set_mode_auto()
+        else:  # AUTO first; AUTO_OPTIONS 3: arming in AUTO takes off at once
+            self._set_mode_auto()
+            self._arm(30.0)
 
     def _set_mode_auto(self) -> None:
         link = self.link
@@ -229,12 +241,7 @@ class _Pilot:
 
     def fly(self, sim_timeout_s: float, wall_deadline: float) -> None:
         link = self.link
-        if self.sitl.vehicle == "plane":  # arm, then AUTO: the takeoff starts at AUTO
-            self._arm(30.0)
-            self._set_mode_auto()
-        else:  # AUTO first; AUTO_OPTIONS 3: arming in AUTO takes off at once
-            self._set_mode_auto()
-            self._arm(30.0)
+        self.start()
         start = link.wait_sim_time()
         link.pump(2.0, lambda m: link.sim_time_s is not None and link.sim_time_s > start)
         # the command's ack came between the last two timestamped messages
@@ -272,7 +279,9 @@ def fly_fleet(mission_dir: Path, sitls: Mapping[str, ArduPilotSitl], *,
     the instances are left running (their owner stops them).
     """
     deadline = time.monotonic() + wall_timeout_s
-    pilots = {uav: _Pilot(uav, s, mission_dir / f"{uav}.waypoints", position_hz)
+    # each instance's own pilot class (PX4: tests.sitl.px4.Px4Pilot), so fleets can mix
+    pilots = {uav: getattr(s, "pilot_class", _Pilot)(uav, s, mission_dir / f"{uav}.waypoints",
+                                                     position_hz)
               for uav, s in sitls.items()}
     errors: dict[str, BaseException] = {}
 
