@@ -214,9 +214,10 @@ PX4_MULTIROTOR = VehicleProfile(
     tas_ratio_per_m=0.0,
     # not modelled: mid-leg ground speed 0.94-0.99 of the command, 3-4 s a 90 deg
     # corner, descents slower than the 3-D leg at the commanded speed; and the same
-    # mission flown twice arrived up to 3.5 s apart: three planned PX4 quads arrived
-    # 3.1 s and 4.0 s apart, at most 4.75 s after T* (docs/calibration.md "PX4 multicopter")
-    residual_s=5.0,
+    # mission flown again arrived up to 3.5 s apart: three planned PX4 quads flown three
+    # times arrived 3.1, 4.0 and 5.7 s apart, at most 4.75 s from T* (docs/calibration.md
+    # "PX4 multicopter")
+    residual_s=6.0,
     autopilot="px4",
 )
 
