@@ -102,6 +102,13 @@ def parse_connection(connection: str) -> tuple[str, int]:
     )
 
 
+def is_vehicle_heartbeat(msg: mavlink2.MAVLink_message) -> bool:
+    """A HEARTBEAT from a vehicle's autopilot (not a ground station, camera, gimbal, ...
+    nor a component without an autopilot)."""
+    return (msg.type not in NOT_A_VEHICLE_TYPES
+            and msg.autopilot != mavlink2.MAV_AUTOPILOT_INVALID)
+
+
 class MavlinkLink:
     """A MAVLink 2 link to one vehicle with the ground station's heartbeat running.
 
@@ -135,6 +142,9 @@ class MavlinkLink:
         self.last_status: int | None = None
         self.first_heartbeat_at: float | None = None
         self.status_texts: list[tuple[float, str]] = []
+        # Vehicles heard on this link that are not the target (system id -> last time):
+        # the target rebooted with another id, or another vehicle shares the link.
+        self.other_systems: dict[int, float] = {}
         self._heartbeat_thread = threading.Thread(
             target=self._heartbeat_loop, name=f"gcs-heartbeat {connection}", daemon=True)
         self._heartbeat_thread.start()
@@ -192,6 +202,8 @@ class MavlinkLink:
             if msg.get_type() == "BAD_DATA":
                 continue
             if self.identity is not None and msg.get_srcSystem() != self.identity.system_id:
+                if msg.get_type() == "HEARTBEAT" and is_vehicle_heartbeat(msg):
+                    self.other_systems[msg.get_srcSystem()] = time.monotonic()
                 continue
             self._note(msg)
             return msg
@@ -215,7 +227,7 @@ class MavlinkLink:
                 return None
             if msg.get_type() != "HEARTBEAT":
                 continue
-            if msg.type in NOT_A_VEHICLE_TYPES or msg.autopilot == mavlink2.MAV_AUTOPILOT_INVALID:
+            if not is_vehicle_heartbeat(msg):
                 continue
             self.identity = VehicleIdentity(
                 system_id=msg.get_srcSystem(), component_id=msg.get_srcComponent(),

@@ -7,9 +7,11 @@ The MAVLink mission protocol (mavlink.io, "Mission Protocol"), ground-station si
     read-back: MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT -> MISSION_ITEM_INT
                ... -> MISSION_ACK (sent by us)
 
-Timeouts and retries are the protocol's recommended ones (1500 ms default, 250 ms
-for mission items, 5 retries) and every wait is also bounded by a per-vehicle total
-timeout, so a silent or misbehaving vehicle ends in a typed error, never a hang.
+Timeouts are the protocol's recommended ones (1500 ms default, 250 ms for mission
+items); re-sends are bounded by time, not by a count: a transfer the vehicle dropped
+is started again, one that makes no progress for `stall_timeout_s` fails, and a
+per-vehicle total timeout bounds everything, so a lossy link still delivers and a
+silent or misbehaving vehicle ends in a typed error, never a hang (docs/upload.md).
 
 What each autopilot expects (detected from its HEARTBEAT):
 - ArduPilot (MAV_AUTOPILOT_ARDUPILOTMEGA): item 0 is home; it is sent and then

@@ -12,9 +12,16 @@ HOME_ITEM_POLICIES = ("auto", "send", "drop")
 class UploadOptions:
     """How an upload waits, retries and checks. Times in seconds.
 
-    request_timeout_s, item_timeout_s, retries: the mission protocol's
-    recommended 1500 ms / 250 ms / 5 (mavlink.io "Timeouts and Retries").
-    total_timeout_s bounds everything one vehicle does, from connect to read-back.
+    request_timeout_s, item_timeout_s: the mission protocol's recommended 1500 ms /
+    250 ms (mavlink.io "Timeouts and Retries"): MISSION_COUNT and MISSION_REQUEST_LIST
+    are re-sent every request_timeout_s; an item (or, reading back, an item request)
+    is re-sent first after item_timeout_s, then backing off (doubling, at most
+    request_timeout_s). retries: re-sends of one item (or item request) without an
+    answer before the whole transfer is started again (MISSION_COUNT / REQUEST_LIST:
+    the vehicle may have dropped it). Nothing gives up on a count: a transfer fails
+    (TIMEOUT) when it has made no progress for stall_timeout_s (no new item requested
+    or received), and total_timeout_s bounds everything one vehicle does, from connect
+    to read-back (docs/upload.md, "Retries").
     boot_timeout_s: how long to wait for a vehicle that is booting (heartbeat
     BOOT / CALIBRATING, or refusing with NO_SPACE right after boot).
     home_item: "auto" (ArduPilot: send item 0; others: drop it), "send", "drop".
@@ -26,6 +33,7 @@ class UploadOptions:
     request_timeout_s: float = 1.5
     item_timeout_s: float = 0.25
     retries: int = 5
+    stall_timeout_s: float = 10.0
     total_timeout_s: float = 60.0
     boot_timeout_s: float = 15.0
     boot_retry_s: float = 0.5
@@ -40,7 +48,8 @@ class UploadOptions:
 
     def __post_init__(self) -> None:
         for name in ("heartbeat_timeout_s", "request_timeout_s", "item_timeout_s",
-                     "total_timeout_s", "boot_timeout_s", "boot_retry_s", "param_timeout_s"):
+                     "stall_timeout_s", "total_timeout_s", "boot_timeout_s", "boot_retry_s",
+                     "param_timeout_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"UploadOptions.{name}: must be a positive number, got {value!r}")

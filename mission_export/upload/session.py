@@ -2,7 +2,8 @@
 
 `VehicleSession.open(...)` connects and waits for the heartbeat; `upload` runs the
 preflight (`speed_limits`), the transfer (`transfer.UploadTransfer`, the state
-machine) and the read-back (`read_mission`, compared by `compare.compare_missions`).
+machine) and the read-back (`read_mission`: `download.MissionDownload`, compared
+by `compare.compare_missions`).
 Steps raise `errors.MissionUploadError` subclasses; `entry.upload_mission` turns
 them into an `UploadResult`.
 """
@@ -21,7 +22,6 @@ from mission_export.upload.compare import (
     TAKEOFF_LANDING_PARAM,
     ack_text,
     compare_missions,
-    item_from_message,
     mission_for_vehicle,
     sends_home_item,
     storage_rules,
@@ -30,6 +30,7 @@ from mission_export.upload.compare import (
     unstored_params,
     validate_mission,
 )
+from mission_export.upload.download import MissionDownload
 from mission_export.upload.errors import (
     ConnectionFailedError,
     InvalidMissionError,
@@ -187,33 +188,29 @@ class VehicleSession:
 
     def read_mission(self) -> list[MissionItemInt]:
         """Download the vehicle's mission (MISSION_REQUEST_LIST ... MISSION_ACK)."""
-        opts = self.options
-        target_system, target_component = self.link.target
-        stage = "readback"
-        list_message = self.link.mav.mission_request_list_encode(
-            target_system, target_component, MISSION_TYPE_MISSION)
-        count = self._request(list_message, stage, opts.request_timeout_s,
-                              lambda m: m.get_type() == "MISSION_COUNT", "MISSION_COUNT").count
-        items: list[MissionItemInt] = []
-        for seq in range(count):
-            request = self.link.mav.mission_request_int_encode(
-                target_system, target_component, seq, MISSION_TYPE_MISSION)
-            msg = self._request(
-                request, stage, opts.item_timeout_s,
-                lambda m, seq=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
-                and m.seq == seq, f"MISSION_ITEM_INT {seq}")
-            items.append(item_from_message(msg))
-        self._send(self.link.mav.mission_ack_encode(
-            target_system, target_component, mavlink2.MAV_MISSION_ACCEPTED,
-            MISSION_TYPE_MISSION), stage)
-        return items
+        return MissionDownload(self).run()
+
+    def silence_hint(self) -> str:
+        """What a timeout's message adds about other vehicles heard on the link."""
+        others = sorted(self.link.other_systems)
+        if not others:
+            return ""
+        names = ", ".join(str(s) for s in others)
+        return (f"; heard vehicle heartbeats from system {names} instead of "
+                f"{self.identity.system_id} on this link (rebooted with another system "
+                "id, or another vehicle on the same link?)")
 
     def _request(self, message, stage: str, timeout_s: float,  # noqa: ANN001
                  wanted: Callable, what: str):  # noqa: ANN202
-        """Send `message` until a `wanted` answer arrives (retries per options)."""
-        for _attempt in range(self.options.retries + 1):
+        """Send `message` every `timeout_s` until a `wanted` answer arrives, for at
+        most stall_timeout_s."""
+        started = time.monotonic()
+        sends = 0
+        while time.monotonic() - started < self.options.stall_timeout_s:
             self._send(message, stage)
-            wait_until = time.monotonic() + timeout_s
+            sends += 1
+            wait_until = min(time.monotonic() + timeout_s,
+                             started + self.options.stall_timeout_s)
             while time.monotonic() < wait_until:
                 msg = self._recv_until(wait_until, stage)
                 if msg is None or not self._for_us(msg):
@@ -224,8 +221,8 @@ class VehicleSession:
                     raise MissionAckError(self.vehicle, stage, msg.type,
                                           f"{ack_text(msg.type)} while waiting for {what}")
         raise MissionTimeoutError(self.vehicle, stage,
-                                  f"no {what} after {self.options.retries + 1} requests "
-                                  f"({timeout_s:g} s each)")
+                                  f"no {what} in {self.options.stall_timeout_s:g} s "
+                                  f"({sends} requests){self.silence_hint()}")
 
     def clear_mission(self) -> None:
         """MISSION_CLEAR_ALL (never MISSION_COUNT 0), confirmed by MISSION_ACK."""
@@ -245,13 +242,15 @@ class VehicleSession:
             self.check_speed_limits(items)  # seq as in the file, whatever is uploaded
         self.check_takeoff_landing(mission)
         skip_home = sends_home_item(self.identity, self.options.home_item)
+        read_back = None
         try:
             self.send_mission(mission)
         except MissionTimeoutError as error:
             # Only the final ack is missing (lost on the way?): the read-back decides.
             if not (error.ack_missing and self.options.verify):
                 raise
-            if compare_missions(mission, self.read_mission(), skip_home=skip_home,
+            read_back = self.read_mission()
+            if compare_missions(mission, read_back, skip_home=skip_home,
                                 unstored=unstored_params(self.identity)):
                 raise
             self.warnings.append("no MISSION_ACK after the last item, but the read-back "
@@ -261,12 +260,13 @@ class VehicleSession:
         if not self.options.verify:
             return len(mission), False
         rules = storage_rules(self.identity)
-        read = self.read_mission()
-        differences = compare_missions(mission, read, skip_home=skip_home,
+        if read_back is None:
+            read_back = self.read_mission()
+        differences = compare_missions(mission, read_back, skip_home=skip_home,
                                        unstored=rules.unstored)
         if differences:
             raise ReadbackMismatchError(self.vehicle, differences)
-        lost = unstored_differences(mission, read, rules.unstored)
+        lost = unstored_differences(mission, read_back, rules.unstored)
         if lost:
             self.warnings.append(
                 f"not stored by {self.identity.autopilot_name} {self.identity.type_name} "

@@ -2,17 +2,25 @@
 
 States and what moves them (mavlink.io, "Mission Protocol", upload):
 
-    COUNTING  MISSION_COUNT sent, no item requested yet
-              timeout      -> MISSION_COUNT again (at most `retries` more), else TIMEOUT
+    COUNTING  MISSION_COUNT sent, no item requested in this attempt yet
+              timeout      -> MISSION_COUNT again (every request_timeout_s)
               NO_SPACE ack -> boot-time refusal: back off, MISSION_COUNT again
               request      -> SENDING
     SENDING   an item was sent
-              timeout      -> the last item again (`retries` per item), else TIMEOUT
-              request      -> the requested item (a new seq refills the retries)
-              INVALID_SEQUENCE ack -> stay (the vehicle re-requests what it wants)
+              timeout      -> the awaited item again (after item_timeout_s, then
+                              every request_timeout_s); after `retries` re-sends or
+                              2 x request_timeout_s without a request -> COUNTING
+                              (restart)
+              request      -> the requested item (a new seq resets the backoff)
+              INVALID_SEQUENCE ack  -> stay (the vehicle re-requests what it wants)
+              OPERATION_CANCELLED   -> COUNTING (the vehicle gave the transfer up)
     both      ACCEPTED ack -> DONE; any other ack -> MissionAckError
+              no new seq requested for stall_timeout_s -> MissionTimeoutError
 
-One handler per message kind or timeout; `run` only receives and dispatches.
+Progress is a request for a seq not yet requested in this attempt: a dead link fails
+stall_timeout_s after the vehicle's last new request, and a vehicle that keeps
+dropping the transfer is retried until the session's total_timeout_s. One handler
+per message kind or timeout; `run` only receives and dispatches.
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ from mission_export.upload.errors import (
 )
 
 if TYPE_CHECKING:
+    from mission_export.upload.options import UploadOptions
     from mission_export.upload.session import VehicleSession
 
 # A NO_SPACE refusal this soon after the first heartbeat is taken for ArduPilot's
@@ -47,6 +56,10 @@ STATUSTEXT_WAIT_S = 0.2  # ArduPilot's "Only N items are supported" trails the a
 CAPACITY_TEXT = re.compile(r"Only (\d+) items are supported")
 
 STAGE = "upload"
+# A vehicle that has not asked for anything for this many request timeouts after an
+# item has dropped the transfer (MAVSDK's MissionRawServer gives up after ~2.5 s;
+# ArduPilot re-requests every ~1 s while it still waits): start it again.
+RESTART_AFTER_TIMEOUTS = 2
 
 
 class State(enum.Enum):
@@ -73,13 +86,18 @@ class UploadTransfer:
         self.count = len(mission)
         self.options = session.options
         self.state = State.COUNTING
-        self.requested: set[int] = set()
-        self.last_sent: int | None = None
+        self.requested: set[int] = set()  # in this attempt
+        self.awaited: int | None = None  # the item sent last for the highest request
+        self.awaited_at = 0.0  # when it was requested
+        self.high_water = -1  # highest seq requested in any attempt (for messages)
         self.count_sends = 0
-        self.count_sent_at = time.monotonic()
-        self.retries_left = self.options.retries
+        self.restarts = 0
+        self.resends = 0  # of the awaited item since its request
+        now = time.monotonic()
+        self.progress_at = now
+        self.count_sent_at = now
         self.boot = _BootRetry(backoff_s=self.options.boot_retry_s)
-        self.wait_until = self.count_sent_at
+        self.wait_until = now
 
     # -- driver ---------------------------------------------------------------
     def run(self) -> None:
@@ -87,6 +105,7 @@ class UploadTransfer:
             raise InvalidMissionError(self.session.vehicle, STAGE,
                                       "refusing to send MISSION_COUNT 0")
         wait_until_booted(self.session)
+        self.progress_at = time.monotonic()
         self._send_count()
         handlers = {"MISSION_REQUEST_INT": self.on_request, "MISSION_REQUEST": self.on_request,
                     "MISSION_ACK": self.on_ack}
@@ -119,28 +138,65 @@ class UploadTransfer:
             item.autocontinue, item.param1, item.param2, item.param3, item.param4,
             item.x, item.y, item.z, MISSION_TYPE_MISSION), STAGE)
 
+    def _restart(self, why: str) -> None:
+        """Start the transfer again: the vehicle requests from seq 0 (items it had stay
+        sent; progress counts only beyond the highest seq ever requested)."""
+        self.restarts += 1
+        if self.restarts == 1:
+            self.session.warnings.append(f"upload restarted with MISSION_COUNT: {why}")
+        self.requested.clear()
+        self.awaited = None
+        self.resends = 0
+        self.state = State.COUNTING
+        self._send_count()
+
     # -- handlers -------------------------------------------------------------
     def on_timeout(self) -> None:
+        now = time.monotonic()
+        if now - self.progress_at >= self.options.stall_timeout_s:
+            raise self._stalled()
         if self.state is State.COUNTING:
-            if self.count_sends > self.options.retries:
-                raise MissionTimeoutError(
-                    self.session.vehicle, STAGE,
-                    f"no MISSION_REQUEST after {self.count_sends} MISSION_COUNT "
-                    f"({self.options.request_timeout_s:g} s each)")
             self._send_count()
             return
-        assert self.last_sent is not None  # SENDING
-        if self.retries_left == 0:
-            done = len(self.requested)
+        assert self.awaited is not None  # SENDING
+        ack_only = len(self.requested) == self.count and self.awaited == self.count - 1
+        if ack_only and self.resends >= 1 and self.options.verify:
+            # Every item was requested and the last one re-sent: only the ack is
+            # missing (lost?). The read-back settles it sooner than more re-sends.
             error = MissionTimeoutError(
                 self.session.vehicle, STAGE,
-                f"vehicle went quiet after item {self.last_sent} ({done} of {self.count} "
-                f"items requested, item re-sent {self.options.retries} times)")
-            error.ack_missing = done == self.count and self.last_sent == self.count - 1
+                f"no MISSION_ACK after the last item ({self.count} items requested)")
+            error.ack_missing = True
             raise error
-        self.retries_left -= 1
-        self._send_item(self.last_sent)
-        self.wait_until = time.monotonic() + self.options.item_timeout_s
+        unanswered_s = now - self.awaited_at
+        if not ack_only and (self.resends >= self.options.retries
+                             or unanswered_s >= RESTART_AFTER_TIMEOUTS
+                             * self.options.request_timeout_s):
+            self._restart(f"no request for {unanswered_s:.1f} s after item {self.awaited}"
+                          f" (re-sent {self.resends} times)")
+            return
+        self.resends += 1
+        self._send_item(self.awaited)
+        # after the last item an answer (the ack) comes at once or not at all
+        self.wait_until = now + (2 * self.options.item_timeout_s if ack_only
+                                 else resend_interval(self.options, self.resends))
+
+    def _stalled(self) -> MissionTimeoutError:
+        stall = self.options.stall_timeout_s
+        hint = self.session.silence_hint()
+        if self.high_water < 0:
+            return MissionTimeoutError(
+                self.session.vehicle, STAGE,
+                f"no MISSION_REQUEST in {stall:g} s ({self.count_sends} MISSION_COUNT "
+                f"sent){hint}")
+        error = MissionTimeoutError(
+            self.session.vehicle, STAGE,
+            f"vehicle went quiet after item {self.high_water} ({self.high_water + 1} of "
+            f"{self.count} items requested; no progress in {stall:g} s, "
+            f"{self.restarts} restarts){hint}")
+        error.ack_missing = (self.high_water == self.count - 1
+                             and len(self.requested) == self.count)
+        return error
 
     def on_request(self, msg) -> None:  # noqa: ANN001 (pymavlink message)
         seq = msg.seq
@@ -148,22 +204,28 @@ class UploadTransfer:
             self.session.warnings.append(
                 f"vehicle requested seq {seq} of a {self.count}-item mission")
             return
-        if seq not in self.requested:
-            self.requested.add(seq)
-            self.retries_left = self.options.retries
         # The legacy MISSION_REQUEST is answered with MISSION_ITEM_INT too
         # (mission protocol; ArduPilot accepts it: docs/calibration.md).
         self._send_item(seq)
-        self.last_sent = seq
+        newest = max(self.requested, default=-1)
+        if seq in self.requested and seq < newest:
+            return  # a stale (duplicated or reordered) request: answered, nothing else
+        if seq not in self.requested:  # progress: a new request in this attempt
+            self.requested.add(seq)
+            self.resends = 0
+            self.progress_at = time.monotonic()
+        self.high_water = max(self.high_water, seq)
+        self.awaited = seq
+        self.awaited_at = time.monotonic()
         self.state = State.SENDING
         self.wait_until = time.monotonic() + (
             self.options.request_timeout_s if seq == self.count - 1
-            else self.options.item_timeout_s)
+            else resend_interval(self.options, self.resends))
 
     def on_ack(self, msg) -> None:  # noqa: ANN001 (pymavlink message)
         result = msg.type
         if result == mavlink2.MAV_MISSION_ACCEPTED:
-            if len(self.requested) < self.count:
+            if len(self.requested) < self.count and self.restarts == 0:
                 self.session.warnings.append(f"vehicle accepted after requesting "
                                              f"{len(self.requested)} of {self.count} items")
             self.state = State.DONE
@@ -172,13 +234,18 @@ class UploadTransfer:
             # Recoverable: the vehicle re-requests the item it wants
             # (mission protocol; ArduPilot acks a stray item like this).
             return
+        if result == mavlink2.MAV_MISSION_OPERATION_CANCELLED and self.requested:
+            # The vehicle gave the transfer up (its own timeout on a lossy link):
+            # start again rather than fail; the stall clock still runs.
+            self._restart("the vehicle cancelled the transfer (MAV_MISSION_OPERATION_CANCELLED)")
+            return
         if result == mavlink2.MAV_MISSION_NO_SPACE and self.state is State.COUNTING:
             backoff = self._boot_refusal_backoff()
             self.session._idle(backoff, STAGE)
-            self.count_sends = 0
+            self.progress_at = time.monotonic()  # refusing is answering: not a stall
             self._send_count()
             return
-        last_sent = self.last_sent
+        last_sent = self.awaited
         where = (f" after {item_text(self.mission[last_sent])}" if last_sent is not None
                  else f" to MISSION_COUNT {self.count}")
         if last_sent and self.session.identity.autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA:
@@ -215,6 +282,18 @@ class UploadTransfer:
         backoff = boot.backoff_s
         boot.backoff_s = min(backoff * 2, BOOT_BACKOFF_MAX_S)
         return backoff
+
+
+def resend_interval(options: UploadOptions, resends: int) -> float:
+    """The wait for the next request after the `resends`-th re-send of an item (0: after
+    its first send): item_timeout_s, then request_timeout_s. The first re-send covers a
+    lost item. Silence after it means the vehicle's request for the next item was lost,
+    and re-sending the item it already has does not help: the vehicle re-requests on
+    its own timer (ArduPilot ~1 s, MAVSDK's MissionRawServer ~0.75 s), and MAVSDK
+    restarts that timer on every datagram and ignores a duplicate item, so re-sends
+    every 250 ms would keep it from ever re-requesting."""
+    return options.item_timeout_s if resends == 0 else max(options.request_timeout_s,
+                                                           options.item_timeout_s)
 
 
 def wait_until_booted(session: VehicleSession) -> None:

@@ -52,8 +52,8 @@ class MavsdkVehicle:
     """
 
     def __init__(self, *, mode: str = "udpin", system_id: int = 1,
-                 ready_timeout_s: float = 10.0) -> None:
-        self.port = free_udp_port()
+                 ready_timeout_s: float = 10.0, port: int | None = None) -> None:
+        self.port = port or free_udp_port()
         if mode == "udpin":
             url = f"udpin://127.0.0.1:{self.port}"
             self.connection = f"udpout:127.0.0.1:{self.port}"
@@ -99,6 +99,12 @@ class MavsdkVehicle:
                 event["_taken"] = True
                 return event
         return None
+
+    def kill(self) -> None:
+        """SIGKILL: the vehicle loses power (its state, a transfer under way, is gone)."""
+        if self._proc.poll() is None:
+            self._proc.kill()
+            self._proc.wait(timeout=5)
 
     def close(self) -> None:
         if self._proc.poll() is None:

@@ -1,6 +1,6 @@
 """Fault injection: uploads to FakeVehicle peers answering the way ArduPilot SITL
 does in the recorded transcripts, with faults switched on. Every fault ends in
-retries and then a clear error within its timeout, never a hang, and the other
+time-bounded retries and then a clear error within its timeout, never a hang, and the other
 vehicles still succeed."""
 
 from __future__ import annotations
@@ -144,16 +144,16 @@ def test_mission_over_capacity_is_refused_at_once_with_the_capacity():
         assert vehicle.counts_received == [30]  # no boot retries for a real refusal
 
 
-def test_vehicle_that_never_answers_times_out_after_retries():
+def test_vehicle_that_never_answers_times_out_after_the_stall_timeout():
     items = sample_mission(6)
-    options = replace(FAST, request_timeout_s=0.2, retries=3)
+    options = replace(FAST, request_timeout_s=0.2, stall_timeout_s=0.9)
     with FakeVehicle(plane(ignore_missions=True)) as vehicle:
         started = time.monotonic()
         result = upload_mission(vehicle.connection, items, options=options, vehicle="uav9")
         elapsed = time.monotonic() - started
         assert result.error_code == "TIMEOUT" and result.stage == "upload"
-        assert "after 4 MISSION_COUNT" in result.error
-        assert vehicle.counts_received == [6, 6, 6, 6]
+        assert "no MISSION_REQUEST in 0.9 s (5 MISSION_COUNT sent)" in result.error
+        assert vehicle.counts_received == [6] * 5  # every request_timeout_s, not counted
         assert elapsed < 3.0
 
 
@@ -167,17 +167,21 @@ def test_total_timeout_bounds_a_vehicle_whatever_the_retries():
         assert 2 <= len(vehicle.counts_received) <= 5
 
 
-def test_vehicle_going_quiet_mid_upload_times_out_with_the_item():
-    # The request for item 2 is lost and the vehicle never re-requests
+def test_vehicle_going_quiet_mid_upload_is_recovered_by_a_restart():
+    # The request for item 2 is lost and the vehicle never re-requests: the item is
+    # re-sent (after item_timeout_s, then every request_timeout_s) and, still no
+    # request after 2 x request_timeout_s, the transfer starts again from MISSION_COUNT.
     items = sample_mission(6)
     config = plane(drop_first_request_for=frozenset({2}), rerequest_interval_s=30.0)
     with FakeVehicle(config) as vehicle:
         started = time.monotonic()
         result = upload_mission(vehicle.connection, items, options=FAST)
-        assert time.monotonic() - started < 4.0
-        assert result.error_code == "TIMEOUT"
-        assert "went quiet after item 1" in result.error
-        assert vehicle.items_received.count(1) == 1 + FAST.retries
+        assert time.monotonic() - started < 5.0
+        assert result.ok and result.verified, result.error
+        assert vehicle.items_received.count(1) >= 3
+        assert vehicle.counts_received == [6, 6]
+        assert any("upload restarted with MISSION_COUNT: no request for" in w
+                   and "after item 1" in w for w in result.warnings), result.warnings
 
 
 def test_lost_final_ack_is_settled_by_the_read_back():
@@ -187,9 +191,11 @@ def test_lost_final_ack_is_settled_by_the_read_back():
         result = upload_mission(vehicle.connection, items, options=options)
         assert result.ok and result.verified, result.error
         assert any("no MISSION_ACK after the last item" in w for w in result.warnings)
-        assert vehicle.items_received.count(5) == 1 + options.retries
-        # without a read-back there is nothing to settle it: a timeout
-        result = upload_mission(vehicle.connection, items, options=replace(options, verify=False))
+        assert vehicle.items_received.count(5) == 2  # sent, re-sent once, then read back
+        # without a read-back there is nothing to settle it: re-sent until the stall
+        # timeout, then a timeout
+        quick = replace(options, verify=False, stall_timeout_s=1.0)
+        result = upload_mission(vehicle.connection, items, options=quick)
         assert result.error_code == "TIMEOUT" and not result.accepted
 
 
@@ -203,7 +209,7 @@ def test_silent_vehicle_is_no_heartbeat():
 def test_faulty_vehicles_fail_alone_while_the_others_succeed():
     nan_items = sample_mission(6)
     nan_items[3] = replace(nan_items[3], z=math.nan)
-    options = replace(FAST, request_timeout_s=0.25, retries=2)
+    options = replace(FAST, request_timeout_s=0.25, stall_timeout_s=2.0)
     with FakeVehicle(plane()) as good, \
             FakeVehicle(plane(ignore_missions=True)) as deaf, \
             FakeVehicle(plane()) as picky, \

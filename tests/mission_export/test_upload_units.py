@@ -40,6 +40,7 @@ def identity(autopilot: int, mav_type: int = 1) -> VehicleIdentity:
 @pytest.mark.parametrize("field, value", [
     ("item_timeout_s", 0), ("total_timeout_s", -1.0), ("request_timeout_s", math.nan),
     ("retries", -1), ("source_system", 0), ("home_item", "sometimes"),
+    ("stall_timeout_s", math.inf),
 ])
 def test_bad_options_name_the_field(field, value):
     with pytest.raises(ValueError, match=f"UploadOptions.{field}"):
@@ -50,6 +51,7 @@ def test_default_timeouts_are_the_mission_protocols():
     options = UploadOptions()
     assert (options.request_timeout_s, options.item_timeout_s, options.retries) == (1.5, 0.25, 5)
     assert (options.source_system, options.source_component) == (255, 190)
+    assert options.stall_timeout_s == 10.0 < options.total_timeout_s
 
 
 # -- preparation -----------------------------------------------------------------
