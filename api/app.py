@@ -7,6 +7,7 @@ Errors always answer with a `Problem` body (`detail`, and `errors` as one
 from __future__ import annotations
 
 import logging
+import sqlite3
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
@@ -21,7 +22,13 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from api.events import JobEvents
 from api.jobs import JobFunction, PlanJob, run_plan_job
 from api.metrics import HTTPMetricsMiddleware, Metrics
-from api.pool import ExecutorFactory, PlanPool, ReporterFactory, process_pool_factory
+from api.pool import (
+    MAX_ATTEMPTS,
+    ExecutorFactory,
+    PlanPool,
+    ReporterFactory,
+    process_pool_factory,
+)
 from api.routes import ROUTERS
 from api.routes.page import STATIC_DIR
 from api.schemas import Problem
@@ -147,6 +154,21 @@ async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResp
     return JSONResponse(body, status_code=exc.status_code, headers=exc.headers)
 
 
+# How long a client should wait before retrying a write the store refused.
+STORE_RETRY_AFTER_S = 30
+
+
+async def _store_unavailable(request: Request, exc: sqlite3.Error) -> JSONResponse:
+    """The SQLite file refused (disk full, read-only, locked past the busy timeout).
+    Every write is one transaction, so nothing was changed: say so, and when to retry."""
+    log.error("job store error on %s %s: %s: %s", request.method, request.url.path,
+              type(exc).__name__, exc)
+    return JSONResponse(
+        {"detail": f"the job store cannot take this request now ({exc}); nothing was"
+                   f" changed: retry later", "errors": []},
+        status_code=503, headers={"Retry-After": str(STORE_RETRY_AFTER_S)})
+
+
 async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
     log.exception("unhandled error on %s %s", request.method, request.url.path)
     return JSONResponse({"detail": f"internal error: {type(exc).__name__}", "errors": []},
@@ -186,9 +208,10 @@ def create_app(
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = JobStore(settings.database)
-        failed, queued = store.recover()
+        failed, queued = store.recover(max_attempts=MAX_ATTEMPTS)
         if failed:
-            log.warning("failed %d jobs left running by the last run", len(failed))
+            log.warning("failed %d jobs left running by the last %d runs", len(failed),
+                        MAX_ATTEMPTS)
         pool: PlanPool | None = None
 
         def pool_stats() -> tuple[int, int, int]:
@@ -223,6 +246,7 @@ def create_app(
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(StarletteHTTPException, _http_error)
+    app.add_exception_handler(sqlite3.Error, _store_unavailable)
     app.add_exception_handler(Exception, _unexpected)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     app.add_middleware(HTTPMetricsMiddleware)

@@ -9,6 +9,8 @@ crossing the process boundary is plain data, so a cluster executor can run it to
 from __future__ import annotations
 
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,6 +27,7 @@ MEDIA_TYPES: dict[str, str] = {
 # The service's extra file per job: the flown tracks (api.pipeline.tracks_json).
 TRACKS_FILE = "tracks.json"
 PROGRESS_INTERVAL_S = 0.2  # at most ~5 progress writes per second per job
+SERVICE_WATCH_S = 0.5  # how often a worker process checks that its service is alive
 
 
 def media_type(name: str) -> str:
@@ -33,6 +36,48 @@ def media_type(name: str) -> str:
         if name.endswith(suffix):
             return mt
     return "application/octet-stream"
+
+
+def _start_time(pid: int) -> str | None:
+    """The process's start time (Linux /proc; None elsewhere): tells a pid reused by
+    another process from the one watched."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as f:
+            return f.read().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+def watch_service(service_pid: int, interval_s: float = SERVICE_WATCH_S) -> None:
+    """Worker process initializer: exit as soon as the service process is gone.
+
+    A service killed with SIGKILL cannot stop its workers, and a process pool's workers
+    would otherwise outlive it: idle ones wait on their queue forever, busy ones plan
+    to the end for nobody. The fork server they were started from (their parent) is
+    left behind the same way, so it is stopped too."""
+    started = _start_time(service_pid)
+
+    def alive() -> bool:
+        try:
+            os.kill(service_pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:  # a pid reused by a process of another user
+            return False
+        return started is None or _start_time(service_pid) == started
+
+    def watch() -> None:
+        while alive():
+            time.sleep(interval_s)
+        parent = os.getppid()
+        if parent not in (1, service_pid):
+            try:
+                os.kill(parent, signal.SIGKILL)  # the orphaned fork server
+            except OSError:
+                pass
+        os._exit(70)  # EX_SOFTWARE: nobody is left to report to
+
+    threading.Thread(target=watch, name="watch-service", daemon=True).start()
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ import math
 import multiprocessing
 import os
 import signal
+import sqlite3
 import threading
 import time
 import uuid
@@ -35,7 +36,15 @@ from concurrent.futures import BrokenExecutor, Executor, Future, ProcessPoolExec
 from dataclasses import dataclass, replace
 from functools import partial
 
-from api.jobs import JobFunction, JobOutput, JobReporter, JobStopped, PlanJob, run_plan_job
+from api.jobs import (
+    JobFunction,
+    JobOutput,
+    JobReporter,
+    JobStopped,
+    PlanJob,
+    run_plan_job,
+    watch_service,
+)
 from api.store import JobStore, SQLiteJobReporter
 
 log = logging.getLogger(__name__)
@@ -53,7 +62,9 @@ def process_pool_factory(workers: int) -> Executor:
     modules so a renewed pool starts quickly)."""
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(["api.jobs", "api.pipeline"])
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    # Workers exit when the service dies, even by SIGKILL (api.jobs.watch_service).
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                               initializer=watch_service, initargs=(os.getpid(),))
 
 
 class QueueFull(Exception):  # noqa: N818 - the HTTP layer answers 429 with it
@@ -150,6 +161,8 @@ class PlanPool:
         self._entries: dict[str, _Entry] = {}
         # Stored, queued jobs waiting for an unavailable executor (ExecutorUnavailable).
         self._parked: dict[str, PlanJob] = {}
+        # outcomes the store could not take yet (disk full), retried by the monitor
+        self._unrecorded: dict[str, Callable[[], None]] = {}
         self._durations: deque[float] = deque(maxlen=50)
         self._executor: Executor | None = None
         self._generation = 0
@@ -227,6 +240,20 @@ class PlanPool:
                 raise
             self._parked[job.job_id] = job
 
+    def _record_later(self) -> None:
+        """Record the outcomes the store could not take when they came."""
+        with self._lock:
+            pending = list(self._unrecorded.items())
+        for job_id, record in pending:
+            try:
+                record()
+            except sqlite3.Error:
+                return  # still not writable
+            except Exception:
+                log.exception("recording the outcome of job %s failed", job_id)
+            with self._lock:
+                self._unrecorded.pop(job_id, None)
+
     def _resubmit_parked(self) -> None:
         with self._lock:
             if self._closing or not self._parked:
@@ -235,6 +262,9 @@ class PlanPool:
                 del self._parked[job_id]
                 try:
                     self._submit_locked(job)
+                except sqlite3.Error:  # the store still takes no writes: later
+                    self._parked[job_id] = job
+                    return
                 except PoolClosed:
                     log.exception("resubmitting job %s failed", job_id)
                     if self.store.fail(job_id, "the worker pool cannot take jobs"):
@@ -303,6 +333,14 @@ class PlanPool:
     def _done(self, entry: _Entry, future: Future) -> None:
         try:
             self._outcome(entry, future)
+        except sqlite3.Error as exc:
+            # The store cannot be written now (disk full, read-only file): keep the
+            # outcome and record it once it can (the monitor retries). A restart before
+            # that runs the job again: its row still says queued or running.
+            log.warning("cannot record the outcome of job %s yet (%s: %s); will retry",
+                        entry.job.job_id, type(exc).__name__, exc)
+            with self._lock:
+                self._unrecorded[entry.job.job_id] = partial(self._outcome, entry, future)
         except Exception:  # a callback must not die silently: the job would hang
             log.exception("recording the outcome of job %s failed", entry.job.job_id)
             self._forget(entry)
@@ -332,6 +370,12 @@ class PlanPool:
             self._store_output(job_id, output)
         elif isinstance(exc, JobStopped):
             self.store.note_cancel_outcome(job_id, f"stopped: {exc}")
+        elif isinstance(exc, sqlite3.Error):
+            # The worker could not write the store (disk full, read-only file): the
+            # job is not at fault; it runs again once the store takes writes.
+            if self.store.requeue(job_id, count_attempt=False):
+                with self._lock:
+                    self._parked[job_id] = entry.job
         else:
             reason = f"{type(exc).__name__}: {exc}".strip()
             if self.store.fail(job_id, reason):
@@ -425,6 +469,7 @@ class PlanPool:
         interval = min(1.0, max(0.05, self.time_limit_s / 4))
         while not self._stop.wait(interval):
             try:
+                self._record_later()
                 self.enforce_time_limit()
                 self._resubmit_parked()
             except Exception:

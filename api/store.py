@@ -317,16 +317,31 @@ class JobStore:
             )
         return cur.rowcount == 1
 
-    def recover(self) -> tuple[list[str], list[str]]:
-        """At start: jobs left running by a crash are failed ("service restarted"); queued
-        ones stay queued for resubmission. Returns (failed ids, queued ids)."""
+    def recover(self, *, max_attempts: int = 3) -> tuple[list[str], list[str]]:
+        """At start: jobs left running by a crash (the service killed, the machine
+        down) go back to the queue with one attempt more (a plan is deterministic: the
+        rerun gives the same result), unless that makes `max_attempts`: a job that was
+        running at every crash may be what crashes the service, and is failed.
+        Returns (failed ids, ids queued now, oldest first)."""
         with self._tx() as c:
-            failed = [r[0] for r in c.execute("SELECT id FROM jobs WHERE status = 'running'")]
-            c.execute(
-                "UPDATE jobs SET status = 'failed', finished_at = ?, error = ?"
-                " WHERE status = 'running'",
-                (time.time(), "service restarted while this job was running; submit it again"),
-            )
+            rows = c.execute("SELECT id, attempts FROM jobs WHERE status = 'running'"
+                             " ORDER BY created_at, id").fetchall()
+            now = time.time()
+            failed = []
+            for job_id, attempts in rows:
+                if attempts + 1 >= max_attempts:
+                    failed.append(job_id)
+                    c.execute(
+                        "UPDATE jobs SET status = 'failed', finished_at = ?, error = ?"
+                        " WHERE id = ?",
+                        (now, f"the service stopped {attempts + 1} times while this job was"
+                              " running (killed or crashed); not run again: it may be what"
+                              " stops the service", job_id))
+                else:
+                    c.execute(
+                        "UPDATE jobs SET status = 'queued', started_at = NULL,"
+                        " worker_pid = NULL, iteration = 0, attempts = attempts + 1"
+                        " WHERE id = ?", (job_id,))
         return failed, self.ids_with_status("queued")
 
 

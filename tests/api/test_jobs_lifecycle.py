@@ -152,14 +152,14 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def test_restart_keeps_results_and_fails_jobs_left_running(settings_factory, serve):
+def test_restart_keeps_results_and_reruns_jobs_left_running(settings_factory, serve):
     settings = settings_factory(workers=1)
     first = serve(settings, job_fn=fake_plan_job)
     with httpx.Client(base_url=first.url, timeout=10) as client:
         done = submit(client, fake_scenario("fake-slow", iterations=3))
         before = wait_for(client, done, {"done"})
         waypoints = client.get(f"/plan/{done}/missions/uav2.waypoints").content
-        running = submit(client, fake_scenario("fake-slow", iterations=1000))
+        running = submit(client, fake_scenario("fake-slow", iterations=300))
         wait_for(client, running, {"running"})
         queued = submit(client, fake_scenario("fake-slow", iterations=3))
     stop(first)  # a graceful stop re-queues the running job; a crash would leave it
@@ -171,9 +171,8 @@ def test_restart_keeps_results_and_fails_jobs_left_running(settings_factory, ser
         again = client.get(f"/plan/{done}").json()
         assert again["result"] == before["result"]
         assert client.get(f"/plan/{done}/missions/uav2.waypoints").content == waypoints
-        crashed = client.get(f"/plan/{running}").json()
-        assert crashed["status"] == "failed"
-        assert "service restarted" in crashed["error"]
+        rerun = wait_for(client, running, {"done"}, what=lambda b: b["attempts"] == 1)
+        assert rerun["error"] is None
         wait_for(client, queued, {"done"})  # queued at the stop: run after the restart
 
 

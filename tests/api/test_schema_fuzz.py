@@ -13,10 +13,11 @@ import pytest
 from api.app import create_app
 from tests.api.conftest import ROOT
 
-pytestmark = pytest.mark.timeout(170)
+# ~30 s on an idle 2-core machine; the generous limit is for a machine shared with others
+pytestmark = pytest.mark.timeout(420)
 
 SEED = 20261216
-MAX_EXAMPLES = 20  # ~1,000 cases, ~30 s here
+MAX_EXAMPLES = 20  # ~1,000 cases
 
 
 def _load_bench():

@@ -67,21 +67,26 @@ def test_time_limit_failure_wins_over_a_late_result(store):
     assert store.get(job).error == "time limit exceeded"
 
 
-def test_recover_fails_running_and_keeps_queued(tmp_path):
+def test_recover_requeues_running_and_keeps_queued(tmp_path):
     path = tmp_path / "jobs.sqlite3"
     first = JobStore(path)
-    done, running, queued = new_job(first), new_job(first), new_job(first)
+    done, running, queued, unlucky = (new_job(first), new_job(first), new_job(first),
+                                      new_job(first))
     reporter(first, done).start(1)
     first.complete(done, '{"r": 1}', {"f": ("a/b", b"data")})
     reporter(first, running).start(2)
+    first._conn.execute("UPDATE jobs SET attempts = 2 WHERE id = ?", (unlucky,))
+    reporter(first, unlucky).start(3)
     first.close()  # no clean stop: as after a crash
     second = JobStore(path)
-    failed, requeue = second.recover()
-    assert failed == [running] and requeue == [queued]
-    assert second.get(running).status == "failed"
-    assert "service restarted" in second.get(running).error
+    failed, requeue = second.recover(max_attempts=3)
+    assert failed == [unlucky] and requeue == [running, queued]
+    again = second.get(running)
+    assert (again.status, again.attempts, again.worker_pid, again.started_at) == (
+        "queued", 1, None, None)
+    assert "the service stopped 3 times" in second.get(unlucky).error
     assert second.get(done).status == "done" and second.file(done, "f").data == b"data"
-    assert second.count_by_status() == {"queued": 1, "running": 0, "done": 1, "failed": 1,
+    assert second.count_by_status() == {"queued": 2, "running": 0, "done": 1, "failed": 1,
                                         "cancelled": 0}
     second.close()
 
