@@ -259,6 +259,13 @@ def test_drag_a_start_edits_the_table_and_keys_move_between_tabs(page, server):
     page.mouse.up()
     page.wait_for_function(f"Number(document.querySelector('[data-path=\"fleet.0.start.0\"]')"
                            f".value) > {before + 1}", timeout=WAIT_MS)
+    # by keyboard: a focused target moves by 1 % of the bounds per arrow key
+    target_y = float(page.input_value('[data-path="fleet.2.target.1"]'))
+    page.focus('.leaflet-marker-icon[title="uav3 target"]')
+    page.keyboard.press("ArrowDown")
+    page.keyboard.press("ArrowDown")  # the marker keeps the focus after the first move
+    assert float(page.input_value('[data-path="fleet.2.target.1"]')) == pytest.approx(
+        target_y - 2, abs=0.01)
     # add and remove a UAV
     page.click("#add-uav")
     assert page.locator("#fleet tbody tr:not(.err-row)").count() == 4

@@ -110,7 +110,8 @@ export class MapView {
         if (!Array.isArray(pt) || !pt.every(Number.isFinite)) continue;
         const marker = L.marker(frame.toLatLon(pt[0], pt[1]), {
           icon: uavIcon(symbol, colourOf(i)), draggable: editable, keyboard: true,
-          title: `${uav.id} ${which}`, alt: `${uav.id} ${which}`, riseOnHover: true,
+          title: `${uav.id} ${which}`, alt: `${uav.id} ${which}${editable ? " (arrow keys move it)" : ""}`,
+          riseOnHover: true,
         });
         marker.bindTooltip(esc(`${uav.id} ${which}: ${pt[0].toFixed(2)}, ${pt[1].toFixed(2)} km, ${pt[2]} m`));
         marker.on("dragend", () => {
@@ -119,8 +120,31 @@ export class MapView {
           if (this.onMove) this.onMove(i, which, xy);
         });
         marker.addTo(this.scenarioLayer);
+        if (editable) this._keyboardMove(marker, i, which, pt, b);
       }
     });
+  }
+
+  // Keyboard: a focused start or target moves with the arrow keys by 1 % of the
+  // bounds (Shift: 10 %), as dragging it would; the map does not pan meanwhile.
+  _keyboardMove(marker, i, which, pt, bounds) {
+    const el = marker.getElement();
+    const title = `${marker.options.title}`;
+    el.addEventListener("keydown", (e) => {
+      const dir = { ArrowLeft: [-1, 0], ArrowRight: [1, 0], ArrowUp: [0, 1], ArrowDown: [0, -1] }[e.key];
+      if (!dir || !this.onMove) return;
+      e.preventDefault();
+      e.stopPropagation();
+      const k = e.shiftKey ? 0.1 : 0.01;
+      const x = pt[0] + dir[0] * k * (bounds.x_km[1] - bounds.x_km[0]);
+      const y = pt[1] + dir[1] * k * (bounds.y_km[1] - bounds.y_km[0]);
+      this._refocus = title;
+      this.onMove(i, which, [x, y]);
+    });
+    if (this._refocus === title) {
+      this._refocus = null;
+      el.focus();
+    }
   }
 
   // A result's paths: the flown track as a line, the planned waypoints as dots.

@@ -24,9 +24,9 @@ const CODES = {
 // Words for one vehicle's upload result.
 export function words(uav, r) {
   if (r.accepted && r.verified && !r.error) {
-    const warn = r.warnings && r.warnings.length ? ` Warnings: ${r.warnings.join("; ")}` : "";
     return { ok: true, text: `Verified: ${r.items} items uploaded and read back`
-      + `${r.autopilot ? ` (${r.autopilot})` : ""} in ${r.elapsed_s.toFixed(1)} s.${warn}` };
+      + `${r.autopilot ? ` (${r.autopilot})` : ""} in ${r.elapsed_s.toFixed(1)} s.`,
+    notes: r.warnings || [] };
   }
   const where = r.stage ? ` while ${STAGES[r.stage] || r.stage}` : "";
   const code = r.error_code || "";
@@ -112,6 +112,12 @@ export class Uploader {
         const w = words(uav, answer.results[uav]);
         cell.className = `upload-result ${w.ok ? "feasible" : "error"}`;
         cell.textContent = w.text;
+        for (const note of w.notes || []) {
+          const p = document.createElement("div");
+          p.className = "small muted";
+          p.textContent = `warning: ${note}`;
+          cell.append(p);
+        }
       } catch (err) {
         cell.className = "upload-result error";
         cell.textContent = describe(err) + (err.errors && err.errors.length ? ` (${err.errors.join("; ")})` : "");
