@@ -41,3 +41,48 @@ def uniform_from_chaos(z: np.ndarray) -> np.ndarray:
 def seed_state(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
     """Initial values x0 in (0, 1) for chaotic sequences, away from the map's fixed points."""
     return rng.uniform(0.05, 0.95, size=shape)
+
+
+def chaotic_population(rng: np.random.Generator, lower: np.ndarray, span: np.ndarray,
+                       count: int) -> np.ndarray:
+    """Chaotic initialisation (sec. 3.2.2): `count` logistic iterates per pack, mapped
+    uniformly (uniform_from_chaos) onto the bounds lower (U, 1, D) + span (U, 1, D):
+    (U, count, D)."""
+    u, _, d = lower.shape
+    seq = uniform_from_chaos(chaotic_sequence(seed_state(rng, (u, d)), count))
+    return lower + span * seq.transpose(1, 0, 2)
+
+
+# Chaotic local search: candidates per pack per iteration (successive logistic
+# iterates). The search radius, a fraction of each variable's local scale
+# (FleetOptimizer.local_scale: an offset's range, a height's safe height), starts at
+# CLS_RADIUS_START and adapts per pack: x CLS_GROW after an iteration in which the
+# pack's alpha improved, x CLS_SHRINK after one in which it stalled, within
+# [CLS_RADIUS_MIN, CLS_RADIUS_MAX]; as the pack converges it shrinks over the
+# iterations (docs/model.md).
+CLS_POINTS = 2
+CLS_RADIUS_START = 0.05
+CLS_GROW = 1.2
+CLS_SHRINK = 0.95
+CLS_RADIUS_MIN = 1e-6
+CLS_RADIUS_MAX = 0.2
+# The fixed geometric schedule CGWO uses (from CLS_RADIUS_START to this).
+CLS_RADIUS_END = 0.0001
+
+
+def cls_radius(iteration: int, iterations: int) -> float:
+    """A radius shrinking geometrically over the run, iteration 0..T-1 (CGWO)."""
+    frac = iteration / max(iterations - 1, 1)
+    return CLS_RADIUS_START * (CLS_RADIUS_END / CLS_RADIUS_START) ** frac
+
+
+def adapt_radius(radius: np.ndarray, improved: np.ndarray) -> np.ndarray:
+    """Next radius fractions (U,) after an iteration; improved (U,): the alpha got better."""
+    r = radius * np.where(improved, CLS_GROW, CLS_SHRINK)
+    return np.minimum(np.maximum(r, CLS_RADIUS_MIN), CLS_RADIUS_MAX)
+
+
+def chaotic_candidates(alpha_x: np.ndarray, z: np.ndarray, radius: np.ndarray
+                       ) -> np.ndarray:
+    """Eq. (21): alpha_x (U, 1, D), chaotic values z (U, C, D), radius (U, 1, D) -> (U, C, D)."""
+    return alpha_x + radius * (z - 0.5)
