@@ -17,8 +17,14 @@ arrived 8-9 s apart; with the terms below the same flight arrived 0.9 s apart:
    `acceleration_mps2`: each costs `v / (2 a)` against flying at constant speed.
 5. Holds (NAV_LOITER_TIME) add their time on the (zero-length) segment that stands for
    them.
-Left out (the residual, `profile.residual_s`): wind, corner cutting and turn radius
-(under 1 s on the measured flights), the controller's speed overshoot after takeoff.
+6. Corners: a vehicle with a bank limit turns each corner of its cruise on the arc of
+   radius R = (v r)^2 / (g tan(bank)) tangent to both legs (v r its true airspeed
+   there, gcs_planner.turns), not through the vertex: the arc is shorter than the two
+   tangents by R (2 tan(theta/2) - theta), i.e. it arrives earlier by
+   v r (2 tan(theta/2) - theta) / (g tan(bank)) per corner, half of it on each leg
+   (the vertex time is the arc's middle). Linear in v, so the inverse stays closed-form.
+Left out (the residual, `profile.residual_s`): wind, the controller's speed overshoot
+after takeoff.
 """
 
 from __future__ import annotations
@@ -28,7 +34,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs_planner.turns import GRAVITY_MPS2, MIN_LEG_M, corner_tangents
 from gcs_planner.vehicles import VehicleProfile
+
+# A corner's cut never takes a leg's time below this share of it (only a turn the
+# verification refuses as too tight could come close).
+MIN_LEG_TIME_SHARE = 0.1
 
 
 @dataclass(frozen=True)
@@ -44,11 +55,13 @@ class FlightTimes:
 
 @dataclass(frozen=True)
 class _Terms:
-    """arrival(v) = fixed_s + distance_m / v + v * accel_s_per_mps (v = commanded speed)."""
+    """arrival(v) = fixed_s + distance_m / v + v * accel_s_per_mps (v = commanded speed);
+    accel_s_per_mps is term 4 less term 6 (the corners, corner_s_per_mps)."""
 
     fixed_s: float
     distance_m: float
     accel_s_per_mps: float
+    corner_s_per_mps: float
     cruise_length_m: float
     equivalent_length_m: float  # sum of segment length / tas ratio over the cruise
 
@@ -62,9 +75,33 @@ def _segments(points_km: np.ndarray, origin_alt_amsl_m: float,
     return length_m, profile.tas_ratio_at(mid_alt)
 
 
+def _corners(pts: np.ndarray, ratio: np.ndarray, cruise_start_index: int,
+             profile: VehicleProfile) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Term 6: per cruise corner, the leg before and after it (segment indices) and the
+    time it saves per unit of commanded speed, r (2 tan(theta/2) - theta) / (g tan(bank))
+    (r the mean of its legs' true-airspeed ratios). Holds (zero-length legs) are not
+    corners."""
+    empty = np.zeros(0, dtype=np.intp)
+    if profile.bank_limit_deg is None:
+        return empty, empty, np.zeros(0)
+    c = cruise_start_index
+    d = np.diff(pts[:, :2], axis=0) * 1000.0
+    g = np.hypot(d[:, 0], d[:, 1])
+    legs = np.flatnonzero(g >= MIN_LEG_M)
+    legs = legs[legs >= c]
+    if legs.size < 2:
+        return empty, empty, np.zeros(0)
+    tan_half, _ = corner_tangents(d[legs, 0], d[legs, 1], g[legs])
+    theta = 2.0 * np.arctan(tan_half)
+    r = 0.5 * (ratio[legs[:-1]] + ratio[legs[1:]])
+    coef = r * (2.0 * tan_half - theta) / (GRAVITY_MPS2 * math.tan(
+        math.radians(profile.bank_limit_deg)))
+    return legs[:-1], legs[1:], coef
+
+
 def _terms(length_m: np.ndarray, ratio: np.ndarray, cruise_start_index: int,
            takeoff_alt_m: float, profile: VehicleProfile, acceptance_radius_m: float,
-           hold_s: np.ndarray) -> _Terms:
+           hold_s: np.ndarray, corner_s_per_mps: float = 0.0) -> _Terms:
     c = cruise_start_index
     takeoff_s = profile.takeoff(takeoff_alt_m)[0] if c > 0 else 0.0  # c = 0: no takeoff phase
     cruise_len = length_m[c:]
@@ -78,7 +115,8 @@ def _terms(length_m: np.ndarray, ratio: np.ndarray, cruise_start_index: int,
     return _Terms(
         fixed_s=takeoff_s + float(np.sum(hold_s)),
         distance_m=equivalent - radius / float(ratio[c:][last]),
-        accel_s_per_mps=0.0 if accel is None else 1.0 / accel,
+        accel_s_per_mps=(0.0 if accel is None else 1.0 / accel) - corner_s_per_mps,
+        corner_s_per_mps=corner_s_per_mps,
         cruise_length_m=float(np.sum(cruise_len)),
         equivalent_length_m=equivalent,
     )
@@ -114,7 +152,9 @@ def flight_times(
         raise ValueError(f"speed_mps must be > 0, got {speed_mps}")
     hold = np.zeros(m - 1) if hold_s is None else np.asarray(hold_s, dtype=np.float64)
     length_m, ratio = _segments(pts, origin_alt_amsl_m, profile)
-    terms = _terms(length_m, ratio, c, takeoff_alt_m, profile, acceptance_radius_m, hold)
+    before, after, coef = _corners(pts, ratio, c, profile)
+    terms = _terms(length_m, ratio, c, takeoff_alt_m, profile, acceptance_radius_m, hold,
+                   float(coef.sum()))
 
     dt = np.zeros(m - 1)
     # 1. takeoff: the measured time, spread over the climb segments by length
@@ -127,9 +167,15 @@ def flight_times(
     ground = np.zeros(m - 1)
     ground[c:] = speed_mps * ratio[c:]
     dt[c:] = length_m[c:] / ground[c:]
+    # 6. corners flown on their arcs: half of each one's saving on each of its legs
+    if coef.size:
+        cut = np.zeros(m - 1)
+        np.add.at(cut, before, 0.5 * speed_mps * coef)
+        np.add.at(cut, after, 0.5 * speed_mps * coef)
+        dt -= np.minimum(cut, (1.0 - MIN_LEG_TIME_SHARE) * dt)
     # 4. acceleration after the takeoff and deceleration before the target
     moving = np.flatnonzero(length_m[c:] > 0.0) + c
-    half_accel = 0.5 * speed_mps * terms.accel_s_per_mps
+    half_accel = 0.5 * speed_mps * (terms.accel_s_per_mps + terms.corner_s_per_mps)
     dt[moving[0]] += half_accel
     dt[moving[-1]] += half_accel
     # 5. holds
@@ -149,8 +195,9 @@ def _route_terms(points_km: np.ndarray, cruise_start_index: int, takeoff_alt_m: 
     pts = np.asarray(points_km, dtype=np.float64)
     hold = np.zeros(pts.shape[0] - 1) if hold_s is None else np.asarray(hold_s, dtype=float)
     length_m, ratio = _segments(pts, origin_alt_amsl_m, profile)
+    coef = _corners(pts, ratio, cruise_start_index, profile)[2]
     return _terms(length_m, ratio, cruise_start_index, takeoff_alt_m, profile,
-                  acceptance_radius_m, hold)
+                  acceptance_radius_m, hold, float(coef.sum()))
 
 
 def _arrival(terms: _Terms, speed_mps: float) -> float:
@@ -170,9 +217,11 @@ def speed_for_arrival(
 ) -> float:
     """The commanded speed with which `flight_times(...).arrival_s == arrival_s`.
 
-    arrival(v) = fixed + D / v + v / a (terms of `flight_times`); the slower root is the
-    one on the branch where a higher speed arrives earlier. Raises ValueError when no
-    speed reaches the target by `arrival_s`.
+    arrival(v) = fixed + D / v + v A, A = 1 / a - (the corners' saving per m/s) (terms of
+    `flight_times`); for A > 0 the slower root is the one on the branch where a higher
+    speed arrives earlier; for A < 0 arrival(v) decreases everywhere and the same
+    formula gives its one positive root. Raises ValueError when no speed reaches the
+    target by `arrival_s`.
     """
     t = _route_terms(points_km, cruise_start_index, takeoff_alt_m, profile,
                      origin_alt_amsl_m, acceptance_radius_m, hold_s)
@@ -180,13 +229,12 @@ def speed_for_arrival(
     if budget <= 0.0:
         raise ValueError(f"arrival at {arrival_s:.1f} s is before the takeoff and holds end "
                          f"({t.fixed_s:.1f} s)")
-    if t.accel_s_per_mps == 0.0:
-        return t.distance_m / budget
     disc = budget * budget - 4.0 * t.accel_s_per_mps * t.distance_m
     if disc < 0.0:
         raise ValueError(f"no speed reaches the target by {arrival_s:.1f} s (acceleration "
                          f"{1.0 / t.accel_s_per_mps} m/s^2)")
-    return (budget - math.sqrt(disc)) / (2.0 * t.accel_s_per_mps)
+    # (budget - sqrt(disc)) / (2 A) written without the cancellation (A may be ~0 or < 0)
+    return 2.0 * t.distance_m / (budget + math.sqrt(disc))
 
 
 def arrival_window(

@@ -1,5 +1,7 @@
 """The timing model: measured takeoff table, EAS->TAS, acceptance radius, its inverse."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -34,7 +36,11 @@ def test_flight_times_terms():
     climb = 20.0 * 1.07 * (1 + 0.002 / 50 * (750 - 700))  # segment 2 climbs 50 -> 150 m
     assert ft.ground_speed_mps[2] == pytest.approx(climb)
     assert ft.ground_speed_mps[1] == pytest.approx(g)
-    assert ft.times_s[2] - ft.times_s[1] == pytest.approx(4654.0 / g)
+    # the right-angle corner at vertex 2 is flown on its arc, R = (v r)^2 / (g tan 45):
+    # 2R - R pi / 2 shorter, half of it on segment 1
+    r = 0.5 * (1.07 + climb / 20.0)
+    saved_s = 20.0 * r * (2.0 - math.pi / 2) / 9.80665
+    assert ft.times_s[2] - ft.times_s[1] == pytest.approx(4654.0 / g - 0.5 * saved_s)
     assert np.all(np.diff(ft.times_s) > 0)
     g_last = 20.0 * 1.07 * (1 + 0.002 / 50 * (800 - 700))
     assert ft.times_s[-1] - ft.arrival_s == pytest.approx(50.0 / g_last)
@@ -78,3 +84,27 @@ def test_bad_inputs():
         speed_for_arrival(ROUTE, 10.0, cruise_start_index=1, **kw)
     with pytest.raises(ValueError, match="no profile"):
         profile_for("blimp")
+
+
+def test_corners_are_flown_on_their_arcs():
+    # the same route with and without a bank limit: each corner saves
+    # v r (2 tan(theta/2) - theta) / (g tan(bank)) seconds, linear in v
+    import dataclasses
+
+    kw = dict(cruise_start_index=1, takeoff_alt_m=50.0, origin_alt_amsl_m=650.0,
+              acceptance_radius_m=50.0)
+    point_mass = dataclasses.replace(FIXED_WING, bank_limit_deg=None)
+    for v in (15.0, 30.0):
+        sharp = flight_times(ROUTE, speed_mps=v, profile=FIXED_WING, **kw).arrival_s
+        through = flight_times(ROUTE, speed_mps=v, profile=point_mass, **kw).arrival_s
+        # two right angles at ~1.07-1.08 x the command
+        assert through - sharp == pytest.approx(2 * v * 1.075 * (2 - math.pi / 2) / 9.80665,
+                                                rel=0.01)
+    steep = dataclasses.replace(FIXED_WING, bank_limit_deg=60.0)
+    t45 = flight_times(ROUTE, speed_mps=20.0, profile=FIXED_WING, **kw).arrival_s
+    t60 = flight_times(ROUTE, speed_mps=20.0, profile=steep, **kw).arrival_s
+    assert t60 > t45  # a tighter circle cuts less
+    # the inverse knows it
+    v = speed_for_arrival(ROUTE, 700.0, profile=FIXED_WING, **kw)
+    assert flight_times(ROUTE, speed_mps=v, profile=FIXED_WING, **kw).arrival_s == \
+        pytest.approx(700.0, abs=1e-9)
