@@ -237,7 +237,8 @@ class FleetObjective:
         tgt = enc.targets.copy()
         tgt[:, :2] *= 1000.0
         shares = np.linalg.norm(tgt[:, None] - tgt[None], axis=2) <= limits.shared_target_radius_m
-        radius = turn_radius_m(speeds[:, 1], scenario.bank_limit_deg())
+        radius = np.array([float(turn_radius_m(v, bank)) for v, bank in
+                           zip(speeds[:, 1], scenario.bank_limits_deg(), strict=True)])
         if scenario.planner.coop == "hold-aware":
             hold = np.minimum(np.array(scenario.hold_limits_s(), dtype=np.float64),
                               OPEN_WINDOW_S)[:, None]

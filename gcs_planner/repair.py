@@ -241,7 +241,8 @@ def pad_paths(scenario: Scenario, paths_km: np.ndarray, want_m: np.ndarray,
               ) -> tuple[np.ndarray, list[str]]:
     """`lengthen_path` for every UAV whose want_m (U,) exceeds its length."""
     terrain = terrain_for(scenario) if terrain is None else terrain
-    radius = turn_radius_m(vmax_mps, scenario.bank_limit_deg())
+    radius = np.array([float(turn_radius_m(v, bank)) for v, bank in
+                       zip(vmax_mps, scenario.bank_limits_deg(), strict=True)])
     out = np.array(paths_km, dtype=np.float64)
     notes = []
     for i, uav in enumerate(scenario.fleet):
@@ -261,7 +262,8 @@ def repair_paths(scenario: Scenario, paths_km: np.ndarray, vmax_mps: np.ndarray,
     terrain: the scenario's (terrain_for) if the caller has it. A path that leaves a
     DEM's coverage is left to the verification, which names the point."""
     terrain = terrain_for(scenario) if terrain is None else terrain
-    radius = turn_radius_m(vmax_mps, scenario.bank_limit_deg())
+    radius = np.array([float(turn_radius_m(v, bank)) for v, bank in
+                       zip(vmax_mps, scenario.bank_limits_deg(), strict=True)])
     out = np.array(paths_km, dtype=np.float64)
     notes = []
     for i, uav in enumerate(scenario.fleet):

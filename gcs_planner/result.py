@@ -28,12 +28,17 @@ class FlightTrack:
     cruise_start_index: the vertex where the takeoff climb ends; clearance and
     safe-height requirements apply from there on (before it the vehicle is climbing
     out from the ground and is only checked for staying above the terrain).
+    ground_speed_mps: (M-1,) the ground speed flown on each segment when the timing
+    model gave it (None: length / time). A plane cutting a corner on its arc takes
+    less time over the two legs than length / speed (gcs_planner.timing, term 6): its
+    turns are judged at this speed, not at the legs' apparent one.
     """
 
     uav_id: str
     points_km: np.ndarray
     times_s: np.ndarray
     cruise_start_index: int = 0
+    ground_speed_mps: np.ndarray | None = None
 
 
 class CostTerms(_Frozen):

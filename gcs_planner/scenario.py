@@ -365,11 +365,12 @@ class Scenario(_Strict):
 
         return resolve_geography(data, info.context or {})
 
-    def bank_limit_deg(self) -> float | None:
-        """The turns' bank limit (None: the vehicle may stop and turn)."""
+    def bank_limits_deg(self) -> list[float | None]:
+        """Per UAV, its turns' bank limit (None: it may stop and turn)."""
         from gcs_planner.turns import bank_limit_deg
 
-        return bank_limit_deg(self.mission.vehicle_type, self.limits.max_bank_deg)
+        return [bank_limit_deg(self.mission.vehicle_type, self.limits.max_bank_deg, u.vehicle)
+                for u in self.fleet]
 
     def hold_limits_s(self) -> list[float]:
         """Per UAV, the longest hold it may fly (inf: no limit; 0: none)."""

@@ -107,7 +107,8 @@ class UAVSchedule:
     def track(self) -> FlightTrack:
         return FlightTrack(uav_id=self.uav_id, points_km=self.route.points_km,
                            times_s=self.times.times_s,
-                           cruise_start_index=self.route.checked_from_index)
+                           cruise_start_index=self.route.checked_from_index,
+                           ground_speed_mps=self.times.ground_speed_mps)
 
 
 @dataclass(frozen=True)

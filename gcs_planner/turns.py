@@ -42,14 +42,16 @@ def turn_radius_m(speed_mps: np.ndarray | float, bank_deg: float | None) -> np.n
     return v * v / (GRAVITY_MPS2 * math.tan(math.radians(bank_deg)))
 
 
-def bank_limit_deg(vehicle_type: str, max_bank_deg: float | None) -> float | None:
+def bank_limit_deg(vehicle_type: str, max_bank_deg: float | None,
+                   vehicle: str | None = None) -> float | None:
     """The bank limit that applies: the scenario's (limits.max_bank_deg), else the
-    vehicle type's profile's (gcs_planner.vehicles; None: it may stop and turn)."""
+    UAV's profile's (its `vehicle`, else the vehicle type's; gcs_planner.vehicles;
+    None: it may stop and turn)."""
     if max_bank_deg is not None:
         return float(max_bank_deg)
-    from gcs_planner.vehicles import profile_for  # vehicles imports this module
+    from gcs_planner.vehicles import uav_profile  # vehicles imports this module
 
-    return profile_for(vehicle_type).bank_limit_deg
+    return uav_profile(vehicle, vehicle_type).bank_limit_deg
 
 
 def corner_tangents(dx: np.ndarray, dy: np.ndarray, ground_m: np.ndarray

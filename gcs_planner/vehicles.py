@@ -14,7 +14,7 @@ SITL or flight log of their own takeoff) and passes it to `build_missions`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -280,3 +280,11 @@ def uav_profile(vehicle: str | None, vehicle_type: str) -> VehicleProfile:
     except KeyError:
         raise ValueError(f"vehicle {vehicle!r} has no profile; known: {sorted(VEHICLES)}"
                          ) from None
+
+
+def with_bank_limit(profile: VehicleProfile, bank_deg: float | None) -> VehicleProfile:
+    """`profile` turning at `bank_deg` (a scenario's limits.max_bank_deg), or as it is
+    when None."""
+    if bank_deg is None or profile.bank_limit_deg == bank_deg:
+        return profile
+    return replace(profile, bank_limit_deg=float(bank_deg))

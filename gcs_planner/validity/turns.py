@@ -32,9 +32,12 @@ def turn_check(track: FlightTrack, bank_deg: float | None) -> tuple[float, list[
     if vertex.size == 0:
         return 0.0, []
     d = np.linalg.norm(np.diff(to_metres(pts[c:]), axis=0), axis=1)
-    dt = np.diff(times[c:])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        leg_speed = np.where(dt > 0.0, d / dt, 0.0)
+    if track.ground_speed_mps is not None:  # the timing model's (corners cut on arcs)
+        leg_speed = np.asarray(track.ground_speed_mps, dtype=np.float64)[c:]
+    else:
+        dt = np.diff(times[c:])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            leg_speed = np.where(dt > 0.0, d / dt, 0.0)
     # the legs before and after each corner (holds, zero-length legs, skipped)
     moving = np.flatnonzero(d >= 1e-3)
     after = np.searchsorted(moving, vertex)
@@ -53,10 +56,11 @@ def turn_check(track: FlightTrack, bank_deg: float | None) -> tuple[float, list[
 
 
 def check(view: PlanView) -> Finding:
-    bank = view.scenario.bank_limit_deg()
+    banks = dict(zip((u.id for u in view.scenario.fleet), view.scenario.bank_limits_deg(),
+                     strict=True))
     finding = Finding()
     for track in view.tracks:
-        need, reasons = turn_check(track, bank)
+        need, reasons = turn_check(track, banks[track.uav_id])
         finding.reasons.extend(reasons)
         finding.uav[track.uav_id] = {"max_turn_need": need}
     return finding

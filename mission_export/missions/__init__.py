@@ -34,7 +34,7 @@ slowest speed and hold the rest at the end of the climb, or the build is refused
 track) is computed from the items, so it is what the files encode.
 
 The package: `build` (path -> items), `route` (items -> flown route and its timing),
-`sync` (T*, speeds, holds; `build_missions`), `checks` (takeoff climb, corner timing),
+`sync` (T*, speeds, holds; `build_missions`), `checks` (takeoff climb),
 `model` (the result types and errors). Its public names are re-exported here.
 """
 
@@ -47,10 +47,6 @@ from mission_export.missions.build import (
 from mission_export.missions.checks import (
     CLIMB_CLEARANCE_FRACTION,
     CLIMB_SAMPLE_M,
-    GRAVITY_MPS2,
-    PLANE_BANK_DEG,
-    corner_timing_error_s,
-    corner_timing_reasons,
     takeoff_climb_reasons,
 )
 from mission_export.missions.model import (
@@ -70,10 +66,10 @@ from mission_export.missions.route import (
 from mission_export.missions.sync import build_missions, build_missions_from_plan
 
 __all__ = [
-    "ALTITUDE_FRAMES", "CLIMB_CLEARANCE_FRACTION", "CLIMB_SAMPLE_M", "GRAVITY_MPS2",
-    "MAX_ACCEPTANCE_RADIUS_M", "PLANE_BANK_DEG", "START_ABOVE_GROUND_NOTE_M",
+    "ALTITUDE_FRAMES", "CLIMB_CLEARANCE_FRACTION", "CLIMB_SAMPLE_M",
+    "MAX_ACCEPTANCE_RADIUS_M", "START_ABOVE_GROUND_NOTE_M",
     "TAKEOFF_MARGIN_M", "TAKEOFF_MAX_FRACTION", "TERRAIN_SAMPLE_M", "MissionBuildError",
     "MissionSet", "Route", "UAVMission", "WindowGapError", "build_missions",
-    "build_missions_from_plan", "corner_timing_error_s", "corner_timing_reasons",
+    "build_missions_from_plan",
     "route_from_items", "takeoff_climb_reasons", "times_from_route", "track_from_items",
 ]

@@ -15,7 +15,7 @@ import numpy as np
 from gcs_planner.result import Point3
 from gcs_planner.scenario import UAV, Scenario
 from gcs_planner.terrain import terrain_for
-from gcs_planner.vehicles import VehicleProfile, profile_for
+from gcs_planner.vehicles import VehicleProfile, profile_for, with_bank_limit
 from mission_export.geodesy import geodetic_to_local, local_to_geodetic
 from mission_export.items import (
     CMD_DO_CHANGE_SPEED,
@@ -68,7 +68,9 @@ class BuildContext:
         self.origin = scenario.origin
         self.terrain = terrain_for(scenario)
         self.frame = ALTITUDE_FRAMES[scenario.mission.altitude_frame]
-        self.profile = profile or profile_for(scenario.mission.vehicle_type)
+        # the scenario's bank limit, if it sets one, is what the turns are flown at
+        self.profile = with_bank_limit(profile or profile_for(scenario.mission.vehicle_type),
+                                       scenario.limits.max_bank_deg)
         radius = scenario.mission.acceptance_radius_m
         if radius is not None and self.profile.vehicle_type == "fixed_wing":
             if radius > MAX_ACCEPTANCE_RADIUS_M:

@@ -15,7 +15,7 @@ from gcs_planner.result import FlightTrack
 from gcs_planner.scenario import Scenario
 from gcs_planner.schedule import route_times
 from gcs_planner.timing import FlightTimes
-from gcs_planner.vehicles import VehicleProfile, profile_for, uav_profile
+from gcs_planner.vehicles import VehicleProfile, profile_for, uav_profile, with_bank_limit
 from mission_export.geodesy import geodetic_to_local
 from mission_export.items import (
     CMD_DO_CHANGE_SPEED,
@@ -176,7 +176,8 @@ def _terrain_following(ctx: BuildContext, pts: np.ndarray, hold: np.ndarray,
 def times_from_route(route: Route, scenario: Scenario, speed_mps: float | None = None,
                      profile: VehicleProfile | None = None) -> FlightTimes:
     """The timing model on a route read from items (speed from its DO_CHANGE_SPEED)."""
-    prof = profile or profile_for(scenario.mission.vehicle_type)
+    prof = with_bank_limit(profile or profile_for(scenario.mission.vehicle_type),
+                           scenario.limits.max_bank_deg)
     speed = speed_mps if speed_mps is not None else route.speed_mps
     if speed is None or not speed > 0.0:
         raise MissionBuildError("the mission has no DO_CHANGE_SPEED with a speed > 0")
@@ -195,7 +196,8 @@ def track_from_items(scenario: Scenario, uav_id: str, items: Sequence[MissionIte
     route = route_from_items(scenario, items, profile, _xy_cache)
     times = times_from_route(route, scenario, profile=profile)
     track = FlightTrack(uav_id=uav_id, points_km=route.points_km, times_s=times.times_s,
-                        cruise_start_index=route.cruise_start_index)
+                        cruise_start_index=route.cruise_start_index,
+                        ground_speed_mps=times.ground_speed_mps)
     return track, times
 
 
