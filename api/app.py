@@ -29,6 +29,7 @@ from api.pool import (
     ReporterFactory,
     process_pool_factory,
 )
+from api.problems import problem_body, problem_response
 from api.routes import ROUTERS
 from api.routes.page import STATIC_DIR
 from api.schemas import Problem
@@ -51,8 +52,8 @@ with a job id; poll `GET /plan/{id}` until `status` is `done`, then fetch
 
 class _TooLarge(StarletteHTTPException):
     def __init__(self, limit: int) -> None:
-        super().__init__(413, {"detail": f"request body larger than {limit} bytes"
-                                         " (GCS_PLANNER_MAX_BODY_BYTES)", "errors": []})
+        super().__init__(413, problem_body(f"request body larger than {limit} bytes"
+                                           " (GCS_PLANNER_MAX_BODY_BYTES)"))
 
 
 class BodyLimitMiddleware:
@@ -91,7 +92,7 @@ class BodyLimitMiddleware:
 
 
 async def _send_problem(send: Send, code: int, detail: str) -> None:
-    response = JSONResponse({"detail": detail, "errors": []}, status_code=code)
+    response = problem_response(code, detail)
     await response({"type": "http"}, _no_receive, send)
 
 
@@ -115,16 +116,14 @@ async def _validation_error(request: Request, exc: RequestValidationError) -> JS
     content_type = request.headers.get("content-type", "")
     if (request.method == "POST" and "json" not in content_type
             and any(tuple(e.get("loc", ())) == ("body",) for e in errors)):
-        return JSONResponse({"detail": f"send the body as application/json, not"
-                                       f" {content_type[:60] or 'no Content-Type'}",
-                             "errors": []}, status_code=415)
+        return problem_response(415, f"send the body as application/json, not"
+                                     f" {content_type[:60] or 'no Content-Type'}")
     bad_json = [e for e in errors if e.get("type") == "json_invalid"]
     if bad_json:
         err = bad_json[0]
         where = err["loc"][1] if len(err["loc"]) > 1 else "?"
         reason = (err.get("ctx") or {}).get("error", err.get("msg", "invalid JSON"))
-        return JSONResponse({"detail": "malformed JSON", "errors": [
-            f"body: {reason} at character {where}"]}, status_code=400)
+        return problem_response(400, "malformed JSON", [f"body: {reason} at character {where}"])
     cleaned = []
     for err in errors:
         loc = tuple(err.get("loc", ()))
@@ -132,7 +131,7 @@ async def _validation_error(request: Request, exc: RequestValidationError) -> JS
             loc = loc[1:]
         cleaned.append({**err, "loc": loc})
     lines = describe_validation_error(_Errors(cleaned)).splitlines()  # type: ignore[arg-type]
-    return JSONResponse({"detail": "invalid request", "errors": lines}, status_code=422)
+    return problem_response(422, "invalid request", lines)
 
 
 # FastAPI's answer when the JSON decoder fails with something other than a syntax
@@ -143,15 +142,13 @@ _FASTAPI_PARSE_FAILURE = "There was an error parsing the body"
 
 async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
     if exc.status_code == 400 and exc.detail == _FASTAPI_PARSE_FAILURE:
-        return JSONResponse({"detail": "malformed JSON", "errors": [
+        return problem_response(400, "malformed JSON", [
             "body: cannot be decoded as JSON: nested too deeply, an integer too long,"
-            " or not UTF-8"]}, status_code=400)
+            " or not UTF-8"])
     if isinstance(exc.detail, dict):
-        body = {"detail": str(exc.detail.get("detail", "")),
-                "errors": list(exc.detail.get("errors", []))}
-    else:
-        body = {"detail": str(exc.detail), "errors": []}
-    return JSONResponse(body, status_code=exc.status_code, headers=exc.headers)
+        return problem_response(exc.status_code, str(exc.detail.get("detail", "")),
+                                list(exc.detail.get("errors", [])), headers=exc.headers)
+    return problem_response(exc.status_code, str(exc.detail), headers=exc.headers)
 
 
 # How long a client should wait before retrying a write the store refused.
@@ -163,16 +160,14 @@ async def _store_unavailable(request: Request, exc: sqlite3.Error) -> JSONRespon
     Every write is one transaction, so nothing was changed: say so, and when to retry."""
     log.error("job store error on %s %s: %s: %s", request.method, request.url.path,
               type(exc).__name__, exc)
-    return JSONResponse(
-        {"detail": f"the job store cannot take this request now ({exc}); nothing was"
-                   f" changed: retry later", "errors": []},
-        status_code=503, headers={"Retry-After": str(STORE_RETRY_AFTER_S)})
+    return problem_response(
+        503, f"the job store cannot take this request now ({exc}); nothing was"
+             f" changed: retry later", headers={"Retry-After": str(STORE_RETRY_AFTER_S)})
 
 
 async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
     log.exception("unhandled error on %s %s", request.method, request.url.path)
-    return JSONResponse({"detail": f"internal error: {type(exc).__name__}", "errors": []},
-                        status_code=500)
+    return problem_response(500, f"internal error: {type(exc).__name__}")
 
 
 # What any route may answer besides its own codes (a route's own entry wins): invalid

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from api.atomic import write_files_atomically
 from api.plots import plan_png
 from gcs_planner.planner import optimize, plan_result
 from gcs_planner.result import FlightTrack, PlanResult
@@ -172,19 +172,5 @@ def write_outputs(output: PlanOutput, out_dir: Path) -> list[Path]:
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    staged: list[tuple[Path, Path]] = []
-    try:
-        for name, data in output.files.items():
-            final = out_dir / FILE_NAMES_ON_DISK.get(name, name)
-            tmp = out_dir / f".{final.name}.tmp-{os.getpid()}"
-            staged.append((tmp, final))
-            tmp.write_bytes(data)
-        for tmp, final in staged:
-            os.replace(tmp, final)
-    finally:
-        for tmp, _ in staged:
-            try:
-                tmp.unlink(missing_ok=True)
-            except OSError:  # not ours to remove (e.g. a directory of that name)
-                pass
-    return [final for _, final in staged]
+    return write_files_atomically({out_dir / FILE_NAMES_ON_DISK.get(name, name): data
+                                   for name, data in output.files.items()})

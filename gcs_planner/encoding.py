@@ -22,6 +22,7 @@ import numpy as np
 
 from gcs_planner.scenario import Scenario
 from gcs_planner.terrain import TerrainModel, TerrainSurface, terrain_for
+from gcs_planner.units import KM_KM_M_TO_M
 
 # Half-width of the search corridor as a fraction of the start->target ground
 # distance: a detour wider than this is never shorter than a climb (docs/model.md).
@@ -136,7 +137,7 @@ class PathEncoding:
 
     def __post_init__(self) -> None:
         # The same geometry in m, laid out for decode_m's broadcasting.
-        scale = np.array([1000.0, 1000.0, 1.0])
+        scale = KM_KM_M_TO_M
         object.__setattr__(self, "ground", hot_terrain(self.terrain))
         object.__setattr__(self, "_lower3", self.lower[:, None, :])
         object.__setattr__(self, "_upper3", self.upper[:, None, :])

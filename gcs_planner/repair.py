@@ -32,6 +32,7 @@ import numpy as np
 from gcs_planner.scenario import Scenario
 from gcs_planner.terrain import TerrainCoverageError, TerrainSurface, terrain_for
 from gcs_planner.turns import corner_tangents, need_ratio, turn_radius_m
+from gcs_planner.units import KM_KM_M_TO_M
 from gcs_planner.verification import SAMPLE_SPACING_M
 
 # Clearance the lift aims above the minimum: the export rounds positions to 1e-7 deg
@@ -57,7 +58,7 @@ def _legs(pts_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _needs(pts_km: np.ndarray, radius_m: float) -> np.ndarray:
     """Need ratio of the interior vertices 1..M-2 of a path (M, 3) km."""
-    pts_m = pts_km * np.array([1000.0, 1000.0, 1.0])
+    pts_m = pts_km * KM_KM_M_TO_M
     dx, dy, g = _legs(pts_m)
     tan_half, half = corner_tangents(dx, dy, g)
     return need_ratio(tan_half, half, radius_m)

@@ -46,6 +46,26 @@ PLAIN_FRAME_TWIN = {
 }
 
 
+# Frames a mission item may use: global positions and "no position". Local and body
+# frames are refused (ArduPilot answers MAV_MISSION_UNSUPPORTED_FRAME:
+# docs/calibration.md), so a file carrying one is refused when read already.
+SUPPORTED_FRAMES = {
+    FRAME_GLOBAL: "MAV_FRAME_GLOBAL",
+    FRAME_MISSION: "MAV_FRAME_MISSION",
+    FRAME_GLOBAL_RELATIVE_ALT: "MAV_FRAME_GLOBAL_RELATIVE_ALT",
+    FRAME_GLOBAL_INT: "MAV_FRAME_GLOBAL_INT",
+    FRAME_GLOBAL_RELATIVE_ALT_INT: "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT",
+    FRAME_GLOBAL_TERRAIN_ALT: "MAV_FRAME_GLOBAL_TERRAIN_ALT",
+    FRAME_GLOBAL_TERRAIN_ALT_INT: "MAV_FRAME_GLOBAL_TERRAIN_ALT_INT",
+}
+# A scenario's mission.altitude_frame -> the frame of the waypoints written for it
+ALTITUDE_FRAMES = {
+    "relative": FRAME_GLOBAL_RELATIVE_ALT,
+    "amsl": FRAME_GLOBAL,
+    "terrain": FRAME_GLOBAL_TERRAIN_ALT,
+}
+
+
 def plain_frame(frame: int) -> int:
     """A *_INT global frame's plain twin; any other frame as it is."""
     return PLAIN_FRAME_TWIN.get(frame, frame)

@@ -32,10 +32,11 @@ from mission_export.items import (
     FRAME_GLOBAL_RELATIVE_ALT_INT,
     FRAME_GLOBAL_TERRAIN_ALT,
     FRAME_GLOBAL_TERRAIN_ALT_INT,
+    SUPPORTED_FRAMES,
     MissionItemInt,
     deg_to_e7,
 )
-from mission_export.waypoints import KNOWN_COMMANDS, SUPPORTED_FRAMES
+from mission_export.waypoints import KNOWN_COMMANDS
 
 FIRMWARE_TYPES = {"ardupilot": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,  # 3
                   "px4": mavlink.MAV_AUTOPILOT_PX4}  # 12

@@ -23,6 +23,7 @@ import numpy as np
 
 from gcs_planner.scenario import UAV, Bounds
 from gcs_planner.terrain import TerrainSurface
+from gcs_planner.units import KM_KM_M_TO_M, points_m
 
 CHECK_STEP_M = 50.0
 
@@ -31,10 +32,7 @@ class SmoothingError(ValueError):
     """A smoothed path that fails the clearance or bounds re-check."""
 
 
-def _to_m(points_km: np.ndarray) -> np.ndarray:
-    out = np.array(points_km, dtype=np.float64)
-    out[:, :2] *= 1000.0
-    return out
+_to_m = points_m  # gcs_planner.units
 
 
 def _catmull_rom(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, p3: np.ndarray,
@@ -106,7 +104,7 @@ def smooth_path(terrain: TerrainSurface, bounds: Bounds, uav: UAV,
             f"[{p[0] / 1000:.3f}, {p[1] / 1000:.3f}, {p[2]:.1f}], needs {need:.1f} m")
     out = new_m.copy()
     out[:, :2] /= 1000.0
-    inside = [bounds.contains(tuple(p)) for p in _samples(new_m, CHECK_STEP_M) / [1e3, 1e3, 1]]
+    inside = [bounds.contains(tuple(p)) for p in _samples(new_m, CHECK_STEP_M) / KM_KM_M_TO_M]
     if not all(inside):
         raise SmoothingError(f"{uav.id}: the smoothed path leaves the bounds")
     return out

@@ -25,13 +25,7 @@ from typing import IO
 from pymavlink.dialects.v20 import common as mavlink
 
 from mission_export.items import (
-    FRAME_GLOBAL,
-    FRAME_GLOBAL_INT,
-    FRAME_GLOBAL_RELATIVE_ALT,
-    FRAME_GLOBAL_RELATIVE_ALT_INT,
-    FRAME_GLOBAL_TERRAIN_ALT,
-    FRAME_GLOBAL_TERRAIN_ALT_INT,
-    FRAME_MISSION,
+    SUPPORTED_FRAMES,
     MissionItemInt,
     deg_to_e7,
 )
@@ -41,18 +35,6 @@ FIELDS = (
     "seq", "current", "frame", "command", "param1", "param2", "param3", "param4",
     "latitude", "longitude", "altitude", "autocontinue",
 )
-# Frames a mission item may use: global positions and "no position". Local and body
-# frames are refused (ArduPilot answers MAV_MISSION_UNSUPPORTED_FRAME, see
-# shared/captures), so a file carrying one is refused here already.
-SUPPORTED_FRAMES = {
-    FRAME_GLOBAL: "MAV_FRAME_GLOBAL",
-    FRAME_MISSION: "MAV_FRAME_MISSION",
-    FRAME_GLOBAL_RELATIVE_ALT: "MAV_FRAME_GLOBAL_RELATIVE_ALT",
-    FRAME_GLOBAL_INT: "MAV_FRAME_GLOBAL_INT",
-    FRAME_GLOBAL_RELATIVE_ALT_INT: "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT",
-    FRAME_GLOBAL_TERRAIN_ALT: "MAV_FRAME_GLOBAL_TERRAIN_ALT",
-    FRAME_GLOBAL_TERRAIN_ALT_INT: "MAV_FRAME_GLOBAL_TERRAIN_ALT_INT",
-}
 KNOWN_COMMANDS = frozenset(mavlink.enums["MAV_CMD"]) - {mavlink.MAV_CMD_ENUM_END}
 
 

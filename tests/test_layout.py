@@ -15,7 +15,7 @@ FORBIDDEN = {
 # export), and the validity checks the export's MissionSet wrappers call.
 MISSION_EXPORT_MAY_USE = {"gcs_planner", "gcs_planner.scenario", "gcs_planner.result",
                           "gcs_planner.terrain", "gcs_planner.vehicles", "gcs_planner.timing",
-                          "gcs_planner.schedule",
+                          "gcs_planner.schedule", "gcs_planner.units",
                           "gcs_planner.validity.takeoff_climb"}
 # Third-party packages the core may import (SPEC: numpy, pydantic) ...
 CORE_THIRD_PARTY = {"numpy", "pydantic"}

@@ -15,6 +15,7 @@ from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
 from pathlib import Path
 
+from api.atomic import write_file_atomically
 from gcs_planner.benchmark import BenchmarkResult, run_benchmark
 from gcs_planner.scenario import ALGORITHMS, ScenarioError, load_scenario
 
@@ -88,13 +89,7 @@ def format_table(bench: BenchmarkResult) -> str:
 
 
 def _write(path: Path, data: bytes) -> None:
-    """Write via a temporary file so that a reader never sees half a file."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    write_file_atomically(path, data)
 
 
 @contextlib.contextmanager

@@ -14,6 +14,7 @@ from api.deps import EventsDep, MetricsDep, PoolDep, SettingsDep, StoreDep, Uplo
 from api.jobs import PlanJob, media_type
 from api.plot_cache import plot_png
 from api.pool import PoolClosed, QueueFull
+from api.problems import problem
 from api.schemas import (
     CancelInfo,
     CancelResult,
@@ -44,11 +45,6 @@ SCENARIO_EXAMPLES: dict[str, Any] = (
     {"paper-case1": {"summary": "The paper's Case 1 (Table 2): 3 UAVs", "value": _CASE1}}
     if _CASE1 else {}
 )
-
-
-def problem(code: int, detail: str, errors: list[str] | None = None,
-            headers: dict[str, str] | None = None) -> HTTPException:
-    return HTTPException(code, {"detail": detail, "errors": errors or []}, headers=headers)
 
 
 def _fleet_ids(record: JobRecord) -> list[str]:

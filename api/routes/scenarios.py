@@ -7,9 +7,10 @@ import re
 from pathlib import Path
 from typing import Any
 
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter
 
 from api.deps import SettingsDep
+from api.problems import problem
 from api.schemas import Problem, ScenarioList, ScenarioSummary
 from gcs_planner.scenario import ScenarioError, parse_scenario
 
@@ -22,12 +23,12 @@ NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
 def _path(directory: Path, name: str) -> Path:
     stem = name.removesuffix(".json")
     if not NAME_PATTERN.match(stem) or ".." in stem:
-        raise HTTPException(422, {"detail": "invalid scenario name", "errors": [
-            f"name: {name[:60]!r} is not a scenario name (letters, digits, '_', '-', '.')"]})
+        raise problem(422, "invalid scenario name", [
+            f"name: {name[:60]!r} is not a scenario name (letters, digits, '_', '-', '.')"])
     root = directory.resolve()
     path = (root / f"{stem}.json").resolve()
     if path.parent != root or not path.is_file():
-        raise HTTPException(404, {"detail": f"no scenario {stem!r}", "errors": []})
+        raise problem(404, f"no scenario {stem!r}")
     return path
 
 
@@ -56,5 +57,4 @@ def get_scenario(name: str, settings: SettingsDep) -> dict[str, Any]:
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise HTTPException(500, {"detail": f"bundled scenario {path.stem!r} is unreadable:"
-                                            f" {exc}", "errors": []}) from exc
+        raise problem(500, f"bundled scenario {path.stem!r} is unreadable: {exc}") from exc

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from gcs_planner.units import points_m
+
 SAMPLE_SPACING_M = 100.0  # the verification samples the flown polyline every <= 100 m
 
 
-def to_metres(points_km: np.ndarray) -> np.ndarray:
-    out = np.array(points_km, dtype=np.float64)
-    out[:, :2] *= 1000.0
-    return out
+to_metres = points_m  # (M, 3) `[x_km, y_km, z_m]` -> metres (gcs_planner.units)
 
 
 def sample_track(points_km: np.ndarray, spacing_m: float = SAMPLE_SPACING_M

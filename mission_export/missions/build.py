@@ -18,6 +18,7 @@ from gcs_planner.terrain import terrain_for
 from gcs_planner.vehicles import VehicleProfile, profile_for, with_bank_limit
 from mission_export.geodesy import geodetic_to_local, local_to_geodetic
 from mission_export.items import (
+    ALTITUDE_FRAMES,
     CMD_DO_CHANGE_SPEED,
     CMD_NAV_LAND,
     CMD_NAV_LOITER_TIME,
@@ -27,7 +28,6 @@ from mission_export.items import (
     CMD_NAV_WAYPOINT,
     FRAME_GLOBAL,
     FRAME_GLOBAL_RELATIVE_ALT,
-    FRAME_GLOBAL_TERRAIN_ALT,
     FRAME_MISSION,
     SPEED_TYPE_PARAM,
     MissionItemInt,
@@ -38,11 +38,6 @@ from mission_export.missions.model import (
     MissionBuildError,
 )
 
-ALTITUDE_FRAMES = {
-    "relative": FRAME_GLOBAL_RELATIVE_ALT,
-    "amsl": FRAME_GLOBAL,
-    "terrain": FRAME_GLOBAL_TERRAIN_ALT,
-}
 # The takeoff ends this far above the UAV's safe height over the ground below it, so
 # the cruise starts with margin (SPEC: safe heights apply from the end of the climb).
 TAKEOFF_MARGIN_M = 10.0
