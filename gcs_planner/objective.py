@@ -31,6 +31,7 @@ from gcs_planner.costs.coop import (
 )
 from gcs_planner.costs.fuel import fuel_cost
 from gcs_planner.costs.height import height_cost
+from gcs_planner.costs.sweep import separation_swept
 from gcs_planner.costs.threat import DemThreatField, ThreatField, threat_field_for
 from gcs_planner.costs.turn import turn_cost
 from gcs_planner.encoding import PathEncoding
@@ -55,6 +56,11 @@ HOLD_RUN_MAX_FRACTION = 0.8
 # The export's takeoff ends this far above the safe height (mission_export's
 # TAKEOFF_MARGIN_M): where the hold is, through the profile's takeoff run.
 TAKEOFF_MARGIN_M = 10.0
+# From this many UAVs on, the separation term finds its pairs by sort-and-sweep on
+# space-time boxes (costs/sweep.py: work ~ the pairs near each other); below, the
+# pairs pruned against the alphas' closest approach (cheaper for a few UAVs). Both
+# give separation_cost's values.
+SWEEP_MIN_UAVS = 8
 
 
 @functools.lru_cache(maxsize=64)
@@ -407,12 +413,21 @@ class FleetObjective:
             if self._holds:  # T* of this reference fleet, for the next tracks
                 self._t_star[0] = float(terms[6].max())
             timing = coop_cost(costs.lo_s, costs.hi_s, terms[6], terms[7])
+            if self.uavs >= SWEEP_MIN_UAVS:
+                timing += separation_swept(costs.track, costs.near_end, track, near,
+                                           self.shares_target, self.min_separation_m)
+                return timing
             timing += separation_against(costs.track, costs.near_end, track, near,
                                          self.shares_target, self.min_separation_m,
                                          self._references_closest(track))
             return timing
-        spatial = separation_cost(costs.track, costs.near_end, ref_track, ref_near,
-                                  self.shares_target, self.min_separation_m)
+        if self.uavs >= SWEEP_MIN_UAVS:
+            spatial = separation_swept(costs.track, costs.near_end, None, None,
+                                       self.shares_target, self.min_separation_m,
+                                       fleet_columns=True)
+        else:
+            spatial = separation_cost(costs.track, costs.near_end, ref_track, ref_near,
+                                      self.shares_target, self.min_separation_m)
         return timing + spatial
 
     def total(self, costs: PathCosts, coop: np.ndarray) -> np.ndarray:

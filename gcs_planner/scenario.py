@@ -38,7 +38,9 @@ Point2 = tuple[Num, Num]
 GROUND_TOLERANCE_M = 5.0
 # Plausibility limit for speeds: catches km/h or knots typed as m/s.
 MAX_SPEED_MPS = 150.0
-MAX_FLEET = 64
+# UAVs in one scenario: the planner's pairwise terms are pruned by space-time boxes
+# (costs/sweep.py), so the cost grows about linearly; 256 plan in minutes on one core.
+MAX_FLEET = 256
 UAV_ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,31}$"
 # UAV ids name files (<id>.waypoints, <id>.plan) that operators open on Windows:
 # these device names cannot be files there, whatever the extension.
@@ -349,7 +351,7 @@ class Scenario(_Strict):
     origin: Origin
     bounds: Bounds
     terrain: TerrainSpec
-    fleet: Annotated[list[UAV], Field(min_length=1, max_length=MAX_FLEET)]
+    fleet: Annotated[list[UAV], Field(min_length=1)]
     planner: PlannerSettings = PlannerSettings()
     mission: MissionSettings = MissionSettings()
     limits: Limits = Limits()
@@ -378,6 +380,15 @@ class Scenario(_Strict):
             return [0.0] * len(self.fleet)
         fleet_cap = math.inf if self.mission.max_hold_s is None else self.mission.max_hold_s
         return [fleet_cap if u.max_hold_s is None else float(u.max_hold_s) for u in self.fleet]
+
+    @field_validator("fleet", mode="before")
+    @classmethod
+    def _fleet_size(cls, v: object) -> object:
+        # Before the UAVs are validated: a huge list is refused at once, by its length.
+        if isinstance(v, list) and len(v) > MAX_FLEET:
+            raise ValueError(f"{len(v)} UAVs; a scenario plans at most {MAX_FLEET}"
+                             " (split the fleet into several scenarios)")
+        return v
 
     @model_validator(mode="after")
     def _fleet_consistent(self) -> Scenario:

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from gcs_planner.pair_bounds import separation_lower_bounds
 from gcs_planner.result import FlightTrack
 from gcs_planner.validity import Finding, PlanView
 from gcs_planner.validity._geometry import to_metres
@@ -97,18 +98,38 @@ def check(view: PlanView) -> Finding:
                         (1000.0 * b.x_km[1], 1000.0 * b.y_km[1], b.z_m[1]))
     pair: tuple[str, str] | None = None
     at: float | None = None
-    for i in range(len(tracks)):
-        for j in range(i + 1, len(tracks)):
-            found = pair_separation(tracks[i], tracks[j], limits.shared_target_radius_m)
-            if found is None:
-                continue
-            dist, t = found
-            if dist < limits.min_separation_m:
-                finding.reasons.append(
-                    f"{tracks[i].uav_id} and {tracks[j].uav_id}: separation {dist:.1f} m at "
-                    f"t = {t:.1f} s is below the minimum {limits.min_separation_m:g} m")
-            if dist < min_sep:
-                min_sep, pair, at = dist, (tracks[i].uav_id, tracks[j].uav_id), t
+    # Pairs in the order of their lower bound (gcs_planner/pair_bounds.py); a pair
+    # whose bound is at or above the limit and above the closest pair so far can
+    # neither fail nor be the closest: it is not compared. Reasons and the closest
+    # pair come out as if every pair had been compared in order (ties: the first).
+    bounds = separation_lower_bounds([to_metres(np.asarray(t.points_km)) for t in tracks],
+                                     [np.asarray(t.times_s, dtype=np.float64) for t in tracks])
+    iu, ju = np.triu_indices(len(tracks), k=1)
+    order = np.argsort(bounds[iu, ju], kind="stable")
+    found_pairs: list[tuple[int, int, float, float]] = []
+    best: tuple[float, int, int] | None = None
+    for q in order:
+        i, j, bound = int(iu[q]), int(ju[q]), float(bounds[iu[q], ju[q]])
+        if bound == np.inf or (bound >= limits.min_separation_m and best is not None
+                               and bound > best[0]):
+            break  # sorted: every later pair is at least as far
+        found = pair_separation(tracks[i], tracks[j], limits.shared_target_radius_m)
+        if found is None:
+            continue
+        dist, t = found
+        found_pairs.append((i, j, dist, t))
+        if best is None or (dist, i, j) < best:
+            best = (dist, i, j)
+    for i, j, dist, t in sorted(found_pairs):
+        if dist < limits.min_separation_m:
+            finding.reasons.append(
+                f"{tracks[i].uav_id} and {tracks[j].uav_id}: separation {dist:.1f} m at "
+                f"t = {t:.1f} s is below the minimum {limits.min_separation_m:g} m")
+    if best is not None:
+        dist, i, j = best
+        t = next(t for a, b, _, t in found_pairs if (a, b) == (i, j))
+        if dist < min_sep:
+            min_sep, pair, at = dist, (tracks[i].uav_id, tracks[j].uav_id), t
     finding.fleet.update(min_separation_m=min_sep, min_separation_pair=pair,
                          min_separation_at_s=at)
     return finding

@@ -90,3 +90,13 @@ def test_limits_out_of_range(case1_dict):
     case1_dict["limits"] = {"max_climb_deg": 95}
     msg = refused(case1_dict)
     assert "limits.max_climb_deg" in msg and "less than 90" in msg
+
+
+def test_fleet_of_256_is_valid_and_larger_is_refused_by_its_size(case1_dict):
+    uav = case1_dict["fleet"][0]
+    case1_dict["fleet"] = [dict(uav, id=f"u{i}") for i in range(256)]
+    assert len(parse_scenario(case1_dict).fleet) == 256
+    case1_dict["fleet"] = [dict(uav, id=f"u{i}", speed_mps="fast") for i in range(257)]
+    msg = refused(case1_dict)
+    assert "fleet: 257 UAVs; a scenario plans at most 256" in msg
+    assert "speed_mps" not in msg  # refused before each UAV is validated

@@ -1,0 +1,119 @@
+"""The swept separation term (costs/sweep.py) equals the dense `separation_cost`."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gcs_planner.costs.coop import separation_cost
+from gcs_planner.costs.sweep import separation_swept
+
+
+def _traffic(u: int, n: int, p: int, seed: int):
+    """Random walks of U UAVs in a 3 km square: many pairs come within D somewhere."""
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(0, 3_000, (3, u, 1, 1))
+    start[2] = rng.uniform(100, 400, (u, 1, 1))
+    base = start + np.cumsum(rng.normal(0, 400, (3, u, 1, p + 1)), axis=-1)
+    base[2] = start[2] + np.cumsum(rng.normal(0, 20, (u, 1, p + 1)), axis=-1)
+    track = base + rng.normal(0, 150, (3, u, n, p + 1))
+    near = rng.random((u, n, p)) < 0.2
+    shares = rng.random((u, u)) < 0.3
+    shares = shares | shares.T
+    return rng, base[:, :, 0], track, near, shares
+
+
+@pytest.mark.parametrize("u,n,p,chunk,seed", [(12, 5, 32, 3, 1), (30, 4, 33, 4, 2),
+                                              (7, 6, 10, 1, 3), (20, 3, 48, 5, 4)])
+def test_swept_equals_dense_against_references(u, n, p, chunk, seed):
+    rng, ref, track, near, shares = _traffic(u, n, p, seed)
+    ref_near = rng.random((u, p)) < 0.2
+    dense = separation_cost(track, near, ref[:, None, None], ref_near[None, None], shares, 100.0)
+    swept = separation_swept(track, near, ref, ref_near, shares, 100.0, chunk=chunk)
+    assert (dense > 0).sum() >= u // 2  # the case is not trivial
+    np.testing.assert_allclose(swept, dense, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("u,n,p,chunk,seed", [(12, 5, 32, 3, 5), (25, 4, 33, 2, 6)])
+def test_swept_equals_dense_within_fleet_columns(u, n, p, chunk, seed):
+    _, _, track, near, shares = _traffic(u, n, p, seed)
+    dense = separation_cost(track, near, track.transpose(0, 2, 1, 3)[:, None],
+                            near.transpose(1, 0, 2)[None], shares, 100.0)
+    swept = separation_swept(track, near, None, None, shares, 100.0, fleet_columns=True,
+                             chunk=chunk)
+    assert (dense > 0).sum() >= u // 2
+    np.testing.assert_allclose(swept, dense, rtol=1e-12, atol=1e-12)
+
+
+def test_far_apart_fleets_cost_nothing_and_one_uav_is_free():
+    _, ref, track, near, shares = _traffic(5, 3, 20, 7)
+    track = track.copy()
+    track[0] += np.arange(5)[:, None, None] * 1e6  # 1000 km apart
+    ref = track[:, :, 0]
+    out = separation_swept(track, near, ref, near[:, 0], shares, 100.0)
+    assert not out.any()
+    assert not separation_swept(track[:, :1], near[:1], ref[:, :1], near[:1, 0], shares[:1, :1],
+                                100.0).any()
+
+
+def test_pair_bounds_never_exceed_the_exact_separation():
+    from gcs_planner.pair_bounds import separation_lower_bounds
+    from gcs_planner.result import FlightTrack
+    from gcs_planner.verification import pair_separation
+
+    rng = np.random.default_rng(11)
+    tracks = []
+    for k in range(12):
+        m = int(rng.integers(3, 9))
+        pts = np.cumsum(rng.normal(0, 1.5, (m, 3)), axis=0) + [rng.uniform(0, 6),
+                                                                rng.uniform(0, 6), 0]
+        pts[:, 2] = 200 + np.abs(pts[:, 2]) * 30
+        t0 = rng.uniform(0, 100)
+        times = t0 + np.cumsum(rng.uniform(5, 60, m)) - 5
+        tracks.append(FlightTrack(uav_id=f"u{k}", points_km=pts.tolist(),
+                                  times_s=times.tolist()))
+    m_pts = [np.asarray(t.points_km) * [1000.0, 1000.0, 1.0] for t in tracks]
+    bounds = separation_lower_bounds(m_pts, [np.asarray(t.times_s) for t in tracks],
+                                     window_s=7.0)
+    compared = 0
+    for i in range(12):
+        for j in range(i + 1, 12):
+            found = pair_separation(tracks[i], tracks[j], shared_radius_m=0.0)
+            if found is None:
+                continue
+            compared += 1
+            assert bounds[i, j] <= found[0] + 1e-6
+            assert bounds[i, j] == bounds[j, i]
+    assert compared > 20
+    assert (bounds[np.isfinite(bounds)] > 0).any()  # the bound is not trivially 0
+
+
+def test_bundled_50_uav_scenario_plans_with_the_swept_term():
+    from pathlib import Path
+
+    from gcs_planner.objective import SWEEP_MIN_UAVS, FleetObjective
+    from gcs_planner.planner import solve
+    from gcs_planner.scenario import load_scenario
+
+    scenario = load_scenario(Path(__file__).resolve().parents[2] / "scenarios"
+                             / "fleet-50-lanes.json")
+    assert len(scenario.fleet) == 50 >= SWEEP_MIN_UAVS
+    short = scenario.model_copy(update={"planner": scenario.planner.model_copy(
+        update={"iterations": 4, "population": 6})})
+    a = solve(short, algorithm="mp-cgwo", seed=3)
+    b = solve(short, algorithm="mp-cgwo", seed=3)
+    assert a.cost == b.cost and len(a.uavs) == 50  # deterministic
+    # The objective's swept term equals the dense one on this fleet's candidates.
+    obj = FleetObjective.from_scenario(short)
+    rng = np.random.default_rng(0)
+    lo, hi = obj.lower[:, None], obj.upper[:, None]
+    x = lo + (hi - lo) * rng.random((50, 3, obj.dim))
+    costs = obj.path_costs(x)
+    dense = separation_cost(costs.track, costs.near_end,
+                            costs.track.transpose(0, 2, 1, 3)[:, None],
+                            costs.near_end.transpose(1, 0, 2)[None], obj.shares_target,
+                            obj.min_separation_m)
+    swept = separation_swept(costs.track, costs.near_end, None, None, obj.shares_target,
+                             obj.min_separation_m, fleet_columns=True)
+    assert dense.sum() > 0
+    np.testing.assert_allclose(swept, dense, rtol=1e-12, atol=1e-12)
