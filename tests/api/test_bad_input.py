@@ -75,7 +75,7 @@ def test_huge_fleet_is_refused_without_a_500(client):
     scenario["fleet"] = [scenario["fleet"][0]] * 1500  # under the body limit, over any fleet
     r = client.post("/plan", json=scenario)
     assert r.status_code == 422
-    assert any(line.startswith("fleet: List should have at most") for line in r.json()["errors"])
+    assert "fleet: 1500 UAVs; a scenario plans at most 256" in r.json()["errors"][0]
 
 
 @pytest.mark.parametrize("body, code", [

@@ -42,7 +42,7 @@ def test_empty_token_disables_uploads():
     ("vehicles", {"../x": "udp:1"}, "vehicle name"),
     ("vehicles", {"ok": " "}, "empty connection string"),
     ("workers", 0, "greater than or equal to 1"),
-    ("max_fleet", 1000, "less than or equal to 64"),
+    ("max_fleet", 1000, "less than or equal to 256"),
     ("surprise", 1, "Extra inputs"),
 ])
 def test_bad_settings_are_refused(field, value, message):
