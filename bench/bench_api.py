@@ -1,13 +1,20 @@
 """HTTP service throughput against the bare process pool, side by side.
 
     python bench/bench_api.py [--plans 200] [--clients 20] [--workers N] [--iterations K]
-                              [--rounds 4]
+                              [--rounds 4] [--executor process|dask|both]
 
 1. bare pool: C client threads, each submitting a Case-1 plan to a ProcessPoolExecutor
    (the same fork-server pool the service uses) and waiting for it, until N plans ran.
 2. service: `gcs-planner serve` in a subprocess on 127.0.0.1 (temporary SQLite file);
    C client threads each POST /plan, long-poll GET /plan/{id}?wait_s=30 until done,
    repeat (a 429 is retried after its Retry-After and counted, not an error).
+
+With `--executor dask` (or `both`) the same two modes run on a Dask LocalCluster of
+N single-threaded worker processes started by the benchmark: the bare mode submits
+the job function straight to the cluster (`Client.submit`), the service runs with
+GCS_PLANNER_EXECUTOR=dask and GCS_PLANNER_DASK_ADDRESS set to that cluster. With
+`both`, all four modes alternate and the Dask service is also compared with the
+process-pool service (the cluster's overhead; target >= 0.80).
 
 Both run the same job with the same workers: the shared pipeline (plan, missions,
 verification, files) without the figure, which the service draws only when
@@ -44,6 +51,7 @@ POLL_S = 0.05  # warm-up polling
 # service at ~0.6 of the bare pool on 2 cores); an operator UI should wait instead.
 LONG_POLL_S = 30.0
 TARGET_RATIO = 0.90
+DASK_TARGET_RATIO = 0.80  # the Dask service against the process-pool service
 
 
 def bare_job(scenario_json: str) -> tuple[str, int]:
@@ -119,6 +127,18 @@ def bench_bare(scenario_json: str, workers: int, clients: int, plans: int) -> tu
         return run_clients(clients, plans, one_plan)
 
 
+def bench_dask_bare(scenario_json: str, address: str, clients: int, plans: int
+                    ) -> tuple[float, Tally]:
+    from distributed import Client
+
+    with Client(address, set_as_default=False) as client:
+        def one_plan(_tally: Tally) -> str | None:
+            result_json, size = client.submit(bare_job, scenario_json, pure=False).result()
+            return None if result_json and size > 0 else "empty output"
+
+        return run_clients(clients, plans, one_plan)
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -126,11 +146,13 @@ def free_port() -> int:
 
 
 def bench_service(scenario: dict, workers: int, clients: int, plans: int,
-                  db: Path) -> tuple[float, Tally]:
+                  db: Path, dask_address: str | None = None) -> tuple[float, Tally]:
     port = free_port()
     env = {**os.environ, "GCS_PLANNER_DATABASE": str(db), "GCS_PLANNER_WORKERS": str(workers),
            "GCS_PLANNER_QUEUE_SIZE": str(max(clients, 1)), "GCS_PLANNER_PORT": str(port),
            "GCS_PLANNER_HOST": "127.0.0.1", "GCS_PLANNER_LOG_LEVEL": "warning"}
+    if dask_address is not None:
+        env.update(GCS_PLANNER_EXECUTOR="dask", GCS_PLANNER_DASK_ADDRESS=dask_address)
     server = subprocess.Popen([sys.executable, "-m", "api", "serve"], cwd=ROOT, env=env)
     base = f"http://127.0.0.1:{port}"
     try:
@@ -192,7 +214,7 @@ def merge(parts: list[tuple[float, Tally]]) -> tuple[float, Tally]:
 
 def row(name: str, elapsed: float, tally: Tally) -> str:
     done = len(tally.latencies)
-    return (f"{name:<10} {done:>6} {elapsed:>9.1f} {done / elapsed:>8.2f}"
+    return (f"{name:<13} {done:>6} {elapsed:>9.1f} {done / elapsed:>8.2f}"
             f" {percentile(tally.latencies, 50):>8.2f} {percentile(tally.latencies, 99):>8.2f}"
             f" {len(tally.errors):>7} {tally.throttled:>6}")
 
@@ -206,6 +228,7 @@ def main() -> int:
                         help="override planner.iterations (default: the scenario's, 150)")
     parser.add_argument("--rounds", type=int, default=4)
     parser.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "paper-case1.json")
+    parser.add_argument("--executor", choices=("process", "dask", "both"), default="process")
     args = parser.parse_args()
 
     scenario = json.loads(args.scenario.read_text(encoding="utf-8"))
@@ -215,29 +238,70 @@ def main() -> int:
 
     scenario_json = parse_scenario(scenario).model_dump_json()
     print(f"{args.plans} plans of {scenario['name']} ({scenario['planner']['iterations']}"
-          f" iterations), {args.clients} clients, {args.workers} workers")
-    bare_parts, api_parts = [], []
+          f" iterations), {args.clients} clients, {args.workers} workers,"
+          f" executor {args.executor}; load average {os.getloadavg()[0]:.1f}")
+    cluster = None
+    if args.executor != "process":
+        from distributed import Client, LocalCluster
+
+        cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, worker_dashboard_address=None,
+                               host="127.0.0.1")
+        with Client(cluster, set_as_default=False) as warm:  # workers started, imports done
+            warm.gather([warm.submit(bare_job, scenario_json, pure=False)
+                         for _ in range(args.workers)])
+    modes = {"process": ["bare-pool", "service"], "dask": ["bare-dask", "service-dask"],
+             "both": ["bare-pool", "service", "bare-dask", "service-dask"]}[args.executor]
+    parts: dict[str, list[tuple[float, Tally]]] = {m: [] for m in modes}
     per_round = [args.plans // args.rounds + (i < args.plans % args.rounds)
                  for i in range(args.rounds)]
-    for i, n in enumerate(per_round):
-        bare_parts.append(bench_bare(scenario_json, args.workers, args.clients, n))
-        with tempfile.TemporaryDirectory() as tmp:
-            api_parts.append(bench_service(scenario, args.workers, args.clients, n,
-                                           Path(tmp) / "bench.sqlite3"))
-        print(f"round {i + 1}: bare {n / bare_parts[-1][0]:.2f} plans/s,"
-              f" service {n / api_parts[-1][0]:.2f} plans/s", flush=True)
-    bare_elapsed, bare = merge(bare_parts)
-    api_elapsed, api = merge(api_parts)
-    print(f"{'mode':<10} {'plans':>6} {'elapsed_s':>9} {'plans/s':>8} {'p50_s':>8} {'p99_s':>8}"
+    try:
+        for i, n in enumerate(per_round):
+            for mode in modes:
+                if mode == "bare-pool":
+                    parts[mode].append(bench_bare(scenario_json, args.workers, args.clients, n))
+                elif mode == "bare-dask":
+                    parts[mode].append(bench_dask_bare(scenario_json, cluster.scheduler_address,
+                                                       args.clients, n))
+                else:
+                    address = cluster.scheduler_address if mode == "service-dask" else None
+                    with tempfile.TemporaryDirectory() as tmp:
+                        parts[mode].append(bench_service(
+                            scenario, args.workers, args.clients, n,
+                            Path(tmp) / "bench.sqlite3", dask_address=address))
+            print(f"round {i + 1}: " + ", ".join(
+                f"{m} {n / parts[m][-1][0]:.2f} plans/s" for m in modes), flush=True)
+    finally:
+        if cluster is not None:
+            cluster.close()
+    merged = {m: merge(p) for m, p in parts.items()}
+    print(f"{'mode':<13} {'plans':>6} {'elapsed_s':>9} {'plans/s':>8} {'p50_s':>8} {'p99_s':>8}"
           f" {'errors':>7} {'429s':>6}")
-    print(row("bare-pool", bare_elapsed, bare))
-    print(row("service", api_elapsed, api))
-    ratio = (len(api.latencies) / api_elapsed) / (len(bare.latencies) / bare_elapsed)
-    print(f"service / bare-pool throughput: {ratio:.2f} (target >= {TARGET_RATIO:.2f});"
-          f" errors: {len(api.errors)} (target 0)")
-    for error in (bare.errors + api.errors)[:5]:
+    for m, (elapsed, tally) in merged.items():
+        print(row(m, elapsed, tally))
+
+    def rate(m: str) -> float:
+        elapsed, tally = merged[m]
+        return len(tally.latencies) / elapsed
+
+    ok = not any(t.errors for _, t in merged.values())
+    checks = []
+    if "service" in merged:
+        checks.append(("service / bare-pool", rate("service") / rate("bare-pool"), TARGET_RATIO))
+    if "service-dask" in merged:
+        checks.append(("service-dask / bare-dask", rate("service-dask") / rate("bare-dask"),
+                       TARGET_RATIO))
+    if "service" in merged and "service-dask" in merged:
+        checks.append(("service-dask / service", rate("service-dask") / rate("service"),
+                       DASK_TARGET_RATIO))
+    for name, ratio, target in checks:
+        print(f"{name} throughput: {ratio:.2f} (target >= {target:.2f})")
+        ok &= ratio >= target
+    errors = [e for _, t in merged.values() for e in t.errors]
+    print(f"errors: {len(errors)} (target 0)")
+    for error in errors[:5]:
         print("  error:", error)
-    return 0 if ratio >= TARGET_RATIO and not api.errors and not bare.errors else 1
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Scaling of the planner with the fleet and the waypoints: time per MP-CGWO run (paper
 settings otherwise) and the share of each term of the objective, for fleets of lanes.
 
-    python bench/bench_scaling.py                       # 3..100 UAVs x 10, 20, 40 waypoints
+    OMP_NUM_THREADS=1 python bench/bench_scaling.py     # 3..100 UAVs x 10, 20, 40 waypoints
     python bench/bench_scaling.py --uavs 50,100 --waypoints 10
     python bench/bench_scaling.py --write-scenario scenarios/fleet-50-lanes.json --uavs 50
 
@@ -13,12 +13,14 @@ earlier benchmark's fleet instead (targets permuted over the whole field: every 
 crosses most others near the same time, the separation work grows with U^2 whatever
 the pruning: the conflicts are real).
 
-Time per run is measured unprofiled; the shares come from one profiled run (cProfile,
-cumulative time per term's functions, over the run's total): fuel, angle, height,
-threat (with the terrain under the waypoints and the samples), the time windows
-(eq. 11-12 pair cost), separation (resampling + pairs + closed form), verification,
-and the rest (the optimizer's own updates, decoding, bookkeeping). The machine is
-shared: compare the rows of one run, not figures of different runs.
+Time per run is measured unprofiled, as wall time and as the process's CPU time (the
+steadier figure on a shared machine: other load stretches the wall time more than the
+CPU time). The shares come from one profiled run (cProfile, cumulative time of each
+term's functions over the run's total): fuel, angle, height (with the terrain under
+the waypoints), threat, the time windows (eq. 11-12 pair cost), separation
+(resampling, pairs, closed form), verification, the path geometry (path_costs_m's own
+array work: segments, lengths, samples) and the rest (the optimizer's updates,
+decoding, bookkeeping). Compare the rows of one run, not figures of different runs.
 """
 
 from __future__ import annotations
@@ -132,21 +134,23 @@ def main() -> int:
         return 0
     print(f"MP-CGWO, {args.traffic} fleets, paper settings otherwise (20 wolves, 150"
           f" iterations); load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
-    head = f"{'UAVs':>5} {'wp':>3} {'s/run':>7} {'s/UAV':>6} {'feas':>5}"
+    head = f"{'UAVs':>5} {'wp':>3} {'wall s':>7} {'CPU s':>7} {'CPU/U':>6} {'feas':>5}"
     if not args.no_shares:
         head += " " + " ".join(f"{t[:6]:>6}" for t in [*TERMS, *OWN, "rest"])
     print(head)
     for u in uav_counts:
         for k in waypoint_counts:
             scenario = parse_scenario(make(u, k, base))
-            times, feasible = [], 0
+            times, cpu, feasible = [], [], 0
             for seed in range(args.runs):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 plan = solve(scenario, algorithm="mp-cgwo", seed=seed)
                 times.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
                 feasible += plan.verification.feasible
-            med = statistics.median(times)
-            line = f"{u:5d} {k:3d} {med:7.2f} {med / u:6.3f} {feasible:>2d}/{args.runs:<2d}"
+            med, med_cpu = statistics.median(times), statistics.median(cpu)
+            line = (f"{u:5d} {k:3d} {med:7.2f} {med_cpu:7.2f} {med_cpu / u:6.3f}"
+                    f" {feasible:>2d}/{args.runs:<2d}")
             if not args.no_shares:
                 part, _ = shares(scenario, 0)
                 line += " " + " ".join(f"{100 * part[t]:5.1f}%" for t in [*TERMS, *OWN, "rest"])

@@ -40,8 +40,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"gcs-planner serve: GCS_PLANNER_{field.upper()}: {err['msg']}",
                   file=sys.stderr)
         return 2
+    where = ("process pool" if settings.executor == "process" else
+             f"Dask {settings.dask_address or 'LocalCluster'}")
     print(f"gcs-planner: serving on http://{settings.host}:{settings.port}"
-          f" ({settings.workers} workers, database {settings.database})", file=sys.stderr)
+          f" ({settings.workers} workers, {where}, database {settings.database})",
+          file=sys.stderr)
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
                 log_level=settings.log_level.lower())
     return 0
