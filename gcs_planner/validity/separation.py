@@ -127,7 +127,7 @@ def check(view: PlanView) -> Finding:
                 f"t = {t:.1f} s is below the minimum {limits.min_separation_m:g} m")
     if best is not None:
         dist, i, j = best
-        t = next(t for a, b, _, t in found_pairs if (a, b) == (i, j))
+        t = next(t for pi, pj, _, t in found_pairs if (pi, pj) == (i, j))
         if dist < min_sep:
             min_sep, pair, at = dist, (tracks[i].uav_id, tracks[j].uav_id), t
     finding.fleet.update(min_separation_m=min_sep, min_separation_pair=pair,
