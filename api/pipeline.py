@@ -41,7 +41,8 @@ from mission_export.waypoints import format_waypoints
 # plan.json keys (top level) whose values are wall-clock measurements: the only
 # bytes that differ between two runs of the same scenario and seed.
 TIMING_FIELDS: tuple[str, ...] = ("elapsed_s",)
-# `files` key -> file name written by `write_outputs` (SPEC names the figure plan.png).
+# `files` key -> file name written by `write_outputs` (the command line names the figure
+# plan.png: docs/cli.md).
 FILE_NAMES_ON_DISK: dict[str, str] = {"plot.png": "plan.png"}
 
 

@@ -17,6 +17,9 @@ is a local ProcessPoolExecutor (found through its worker table, `_processes`):
 
 Whether a job runs, and how far it got, is in the store: the worker claims the job
 (queued -> running) and reports progress itself (see store.SQLiteJobReporter).
+
+Over 400 lines on purpose: admission, the time limit and the dead-worker recovery act
+on the same executor, future table and lock; split, each would reach into the others.
 """
 
 from __future__ import annotations

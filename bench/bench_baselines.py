@@ -19,7 +19,7 @@ evaluations / U, chaotic initialisation and local search included), with the
 scenario's population (the paper's 20, 150 iterations for ours, section 4.1).
 Printed: mean, best and worst final cost, median time per run, and the time ratios
 baseline / ours. Times cover the optimisation only (objective built once, outside).
-Targets (issue 2): ours below both on mean cost; mealpy >= 15x slower than ours.
+Targets (docs/model.md "Results"): ours below both on mean cost; mealpy >= 15x slower than ours.
 """
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
 """Benchmark: export Case 2 (6 UAVs) to synchronised missions and files.
 
-Target (issue 3): <= 20 ms for build_missions + .waypoints + .plan text of the fleet.
+Target: <= 20 ms for build_missions + .waypoints + .plan text of the fleet.
 Baseline run side by side: pymavlink's own mavwp writer saving the same items
 (`MAVWPLoader.save`, which keeps 6 decimals), so the ratio says what the whole export
 (geodesy, timing model, read-back, both formats) costs against writing one file format.
 
-    /work/venv/bin/python bench/bench_export.py [--runs 50] [--planned]
+    .venv/bin/python bench/bench_export.py [--runs 50] [--planned]
 
 --planned uses gcs_planner.planner.solve's paths (when present) instead of hand-made
 paths above the terrain; the export cost does not depend on which.

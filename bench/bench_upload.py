@@ -1,6 +1,6 @@
 """Upload benchmark: 6 vehicles x ~20 items, concurrent vs sequential, on loopback.
 
-    /work/venv/bin/python bench/bench_upload.py [--vehicles 6] [--items 20] [--rounds 3]
+    .venv/bin/python bench/bench_upload.py [--vehicles 6] [--items 20] [--rounds 3]
 
 The vehicles are MAVSDK MissionRawServer subprocesses (tests/mission_export/
 mavsdk_vehicle.py) on 127.0.0.1. Two measurements, each concurrent and
@@ -12,7 +12,7 @@ sequential side by side in the same run (medians over the rounds):
 - "upload + read-back on open links": `VehicleSession.send_mission` and
   `read_mission` on sessions opened beforehand: the mission protocol alone.
 
-Target (issue 5): the concurrent full upload of 6 x 20 items within 1 s wall.
+Target: the concurrent full upload of 6 x 20 items within 1 s wall.
 
 The vehicles are started a seeded random fraction of a second apart so that
 their heartbeat phases are independent, as on a real fleet; started back to

@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from gcs_planner.scenario import Scenario
     from gcs_planner.terrain import TerrainSurface
 
-# A start this close to the terrain is on the ground (taking off); SPEC "Start heights".
+# A start this close to the terrain is on the ground (taking off); docs/model.md "Encoding".
 ON_GROUND_M = 5.0
 # The takeoff check: the climb-out is followed this far (m of ground, the longest
 # measured takeoff run is ~600 m) and must stay clear of the ground by this share of

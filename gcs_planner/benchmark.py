@@ -165,7 +165,8 @@ class BenchmarkResult:
     iterations: int = 0
 
     def to_json(self) -> dict:
-        """SPEC's shape: {"results": {algorithm: {best, worst, mean, std, time_s, costs}}}."""
+        """The bench JSON (docs/cli.md):
+        {"results": {algorithm: {best, worst, mean, std, time_s, costs}}}."""
         return {
             "scenario": self.scenario,
             "seed_base": self.seed_base,

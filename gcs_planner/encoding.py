@@ -120,7 +120,7 @@ class PathEncoding:
     """Stations along each UAV's start->target line.
 
     starts, targets: (U, 3) `[x_km, y_km, z_m]`; start z raised to the ground if it
-    lies below it (SPEC "Start heights": the UAV takes off from there).
+    lies below it (docs/model.md "Encoding": the UAV takes off from there).
     stations_km: (U, K, 2) the waypoints' positions with zero offset.
     normals: (U, 2) unit vectors, 90 degrees left of the start->target direction.
     lower, upper: (U, 2K) bounds of the decision variables.

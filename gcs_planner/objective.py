@@ -10,6 +10,9 @@ arc-length tracks; `coop(...)` scores windows and tracks against other UAVs' (ti
 cooperation, eq. 11-12, and separation); `total(...)` weighs them.
 `evaluate` and `evaluate_flat` put the pieces together for outside callers
 (benchmarks running other optimizers on the same objective).
+Over 400 lines on purpose: the hot loop's buffers and array layout are shared by
+every step of an evaluation and kept together so their shapes stay visible; the
+terms' arithmetic lives in `costs/`, one module a term.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Plan result and its verification (SPEC "Plan result and verification").
+"""Plan result and its verification (docs/model.md "Verification and limits").
 
 These are the types other packages may import from `gcs_planner`: frozen pydantic
 models that serialise to `plan.json`. Local points are `[x_km, y_km, z_m]`.

@@ -1,8 +1,12 @@
-"""Scenario file, version 1 (SPEC "Scenario file"), as strict pydantic models.
+"""Scenario file, version 1 (README "Scenario file"), as strict pydantic models.
 
 Coordinates are local: `x_km` east, `y_km` north (azimuthal equidistant around
 `origin`), `z_m` above the origin's datum. Unknown fields, wrong types (a string
 where a number belongs), NaN and infinities are refused with the field's path.
+
+One module over 400 lines on purpose: the models of one file format, whose
+cross-field checks (fleet against bounds and terrain, geodetic points against the
+origin) need every part of it; split, each part would import all the others.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ Point3 = tuple[Num, Num, Num]
 Point2 = tuple[Num, Num]
 
 # How far below the terrain a start or target may lie and still count as "on the
-# ground" (eq. (1) puts z = 0 up to ~2.2 m under the base surface, SPEC "Start heights").
+# ground" (eq. (1) puts z = 0 up to ~2.2 m under the base surface: docs/model.md "Encoding").
 GROUND_TOLERANCE_M = 5.0
 # Plausibility limit for speeds: catches km/h or knots typed as m/s.
 MAX_SPEED_MPS = 150.0
@@ -302,7 +306,7 @@ EndAction = Literal["none", "loiter", "rtl", "land"]
 
 
 class MissionSettings(_Strict):
-    """How plans become MAVLink missions (fields added to SPEC's schema v1)."""
+    """How plans become MAVLink missions (fields added to schema v1)."""
 
     vehicle_type: VehicleType = "fixed_wing"
     altitude_frame: AltitudeFrame = "relative"

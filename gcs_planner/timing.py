@@ -4,7 +4,7 @@
 `arrival_window` are its exact inverse and its range over a speed interval, derived from
 the same terms so the three cannot drift apart.
 
-Measured on ArduPlane SITL (issue 3), three planes with speeds set naively to L / T*
+Measured on ArduPlane SITL (docs/calibration.md), three planes with speeds set naively to L / T*
 arrived 8-9 s apart; with the terms below the same flight arrived 0.9 s apart:
 1. Takeoff runs at full throttle whatever the commanded speed: the climb to the takeoff
    altitude takes the profile's measured time (`VehicleProfile.takeoff`), not
@@ -249,7 +249,7 @@ def arrival_window(
     hold_s: np.ndarray | None = None,
 ) -> tuple[tuple[float, float], float]:
     """The arrival window `[earliest, latest]` for a mean cruise ground speed within
-    `ground_speed_range_mps` (the scenario's speed range, SPEC's `[L/vmax, L/vmin]` with
+    `ground_speed_range_mps` (the scenario's speed range, sec. 3.3's `[L/vmax, L/vmin]` with
     the timing model), and the ratio ground speed / commanded speed averaged over the
     cruise (to turn a wanted ground speed into the command)."""
     t = _route_terms(points_km, cruise_start_index, takeoff_alt_m, profile,

@@ -1,7 +1,7 @@
 """Vehicle profiles: what the timing model and the mission builder need to know of a type.
 
 The fixed-wing figures are measured on ArduPlane SITL (4.8-dev, default airframe, no
-wind; issue 3): a NAV_TAKEOFF runs at full throttle whatever the commanded speed, and
+wind; docs/calibration.md): a NAV_TAKEOFF runs at full throttle whatever the commanded speed, and
 DO_CHANGE_SPEED's airspeed is held as equivalent airspeed (EAS), so the ground speed is
 the true airspeed, 1.07 x the command at ~700 m AMSL, growing ~0.2 % per 50 m.
 The multirotor figures are ArduCopter's defaults (WPNAV_SPEED_UP 2.5 m/s, WPNAV_ACCEL
@@ -119,7 +119,7 @@ class VehicleProfile:
                 float(dists[-1] + k * (dists[-1] - dists[-2])))
 
 
-# ArduPlane SITL, no wind (issue 3): takeoff at full throttle to 50 / 100 / 150 m.
+# ArduPlane SITL, no wind (docs/calibration.md): takeoff at full throttle to 50 / 100 / 150 m.
 FIXED_WING = VehicleProfile(
     vehicle_type="fixed_wing",
     speed_type="airspeed",
@@ -138,7 +138,7 @@ FIXED_WING = VehicleProfile(
     acceptance_radius_m=50.0,
     acceptance_time_s=1.0,  # ~50 m at the paper's 40-60 m/s, ArduPlane's usual radius
     loiter_radius_m=80.0,
-    # ground speed 1.07 x command at ~700 m AMSL, +0.2 % per 50 m (measured, issue 3)
+    # ground speed 1.07 x command at ~700 m AMSL, +0.2 % per 50 m (measured: docs/calibration.md)
     tas_ratio_at_m=700.0,
     tas_ratio=1.07,
     tas_ratio_per_m=0.002 / 50.0,

@@ -1,4 +1,5 @@
-"""Local scenario coordinates <-> WGS84, by SPEC's convention ("Scenario file").
+"""Local scenario coordinates <-> WGS84, by the scenario file's convention (README,
+docs/model.md "Geodetic scenarios").
 
 A local point `[x_km, y_km, z_m]` lies at ground (geodesic) distance `hypot(x, y)` km
 from the origin at azimuth `atan2(x, y)` from north: the azimuthal equidistant

@@ -28,7 +28,7 @@ NETWORK_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
 SERIAL_PREFIXES = ("/dev/", "COM", "com")
 DEFAULT_SERIAL_BAUD = 57600
 
-# Vehicle states in which ArduPilot refuses mission uploads (captures: NO_SPACE
+# Vehicle states in which ArduPilot refuses mission uploads (docs/calibration.md: NO_SPACE
 # while the heartbeat says BOOT or CALIBRATING).
 BOOTING_STATES = frozenset({mavlink2.MAV_STATE_BOOT, mavlink2.MAV_STATE_CALIBRATING})
 

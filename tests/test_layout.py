@@ -1,4 +1,4 @@
-"""Imports go one way: api -> mission_export -> gcs_planner (STYLE.md, SPEC "Layout")."""
+"""Imports go one way: api -> mission_export -> gcs_planner (docs/architecture.md)."""
 
 import ast
 from pathlib import Path
@@ -17,7 +17,7 @@ MISSION_EXPORT_MAY_USE = {"gcs_planner", "gcs_planner.scenario", "gcs_planner.re
                           "gcs_planner.terrain", "gcs_planner.vehicles", "gcs_planner.timing",
                           "gcs_planner.schedule", "gcs_planner.units",
                           "gcs_planner.validity.takeoff_climb"}
-# Third-party packages the core may import (SPEC: numpy, pydantic) ...
+# Third-party packages the core may import (docs/architecture.md: numpy, pydantic) ...
 CORE_THIRD_PARTY = {"numpy", "pydantic"}
 # ... and, in gcs_planner/geo only (the local frame on WGS84 and DEM files), pyproj
 # and rasterio: the rest of the core reaches them only through the terrain interface.

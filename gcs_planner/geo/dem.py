@@ -25,6 +25,9 @@ Heights are AMSL (above the geoid: EGM96 or EGM2008, as SRTM, Copernicus GLO-30
 and most national DEMs are, and as MAVLink's AMSL altitudes are); local z_m =
 height - origin.alt_amsl_m. A DEM whose heights are above the WGS84 ellipsoid must
 be converted to geoid heights first: `vertical_datum: "ellipsoid"` is refused.
+
+Over 400 lines on purpose: reading the window, the fitted pixel map and the bilinear
+sampler share the raster's window and its geotransform; one reader, one module.
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
 """What every fleet optimizer shares: counting evaluations, scoring against the
-other UAVs' best paths (the lock-step co-evolution of SPEC), the run's result."""
+other UAVs' best paths (the lock-step co-evolution,
+docs/model.md "Optimizers"), the run's result."""
 
 from __future__ import annotations
 

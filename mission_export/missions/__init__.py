@@ -1,6 +1,6 @@
 """Planned paths + the fleet's common arrival time -> synchronised MAVLink missions.
 
-Per UAV the items are (SPEC "MAVLink missions"):
+Per UAV the items are (docs/missions.md):
   0 home: the UAV's start, MAV_FRAME_GLOBAL, altitude AMSL. A start below the model
     terrain (the paper's z = 0 starts lie up to 2.2 m under eq. (1)) is on the ground:
     home takes the terrain height there.

@@ -39,12 +39,12 @@ from mission_export.missions.model import (
 )
 
 # The takeoff ends this far above the UAV's safe height over the ground below it, so
-# the cruise starts with margin (SPEC: safe heights apply from the end of the climb).
+# the cruise starts with margin (safe heights apply from the end of the climb: docs/model.md).
 TAKEOFF_MARGIN_M = 10.0
 # A plane must reach the end of its climb well before the first waypoint, with room
 # to turn towards it.
 TAKEOFF_MAX_FRACTION = 0.8
-# A start this far above the terrain is not "on the ground" (SPEC "Start heights").
+# A start this far above the terrain is not "on the ground" (docs/model.md "Encoding").
 START_ABOVE_GROUND_NOTE_M = 5.0
 
 

@@ -37,7 +37,8 @@ from mission_export.missions.model import (
     Route,
 )
 
-# Terrain-following segments are sampled this densely in the track (SPEC: <= 100 m).
+# Terrain-following segments are sampled this densely in the track (as the verification
+# samples: <= 100 m).
 TERRAIN_SAMPLE_M = 100.0
 _NAV_WITH_POSITION = {CMD_NAV_WAYPOINT, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_UNLIM,
                       CMD_NAV_LAND}

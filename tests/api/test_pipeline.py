@@ -13,7 +13,7 @@ from gcs_planner.scenario import load_scenario
 from gcs_planner.verification import verify_tracks
 
 ROOT = Path(__file__).resolve().parents[2]
-SAMPLE_SPACING_M = 100.0  # SPEC: the exported polyline is sampled every <= 100 m
+SAMPLE_SPACING_M = 100.0  # the exported polyline is sampled every <= 100 m (docs/model.md)
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,7 @@
 
 Not a replacement for a real peer (the upload tests use MAVSDK's
 MissionRawServer for that): it answers the way ArduPilot SITL does in the
-recorded transcripts (/work/shared/captures, copied facts below), plus faults
+recorded transcripts (docs/calibration.md, copied facts below), plus faults
 switched on by its config:
 
 - asks for items with the legacy MISSION_REQUEST (ArduPilot never sends

@@ -32,7 +32,7 @@ FAST = UploadOptions(heartbeat_timeout_s=3.0, request_timeout_s=0.4, total_timeo
 
 
 def plane(**changes) -> FakeVehicleConfig:
-    """An ArduPlane as the captures show it, with stock AIRSPEED limits unless changed."""
+    """An ArduPlane as docs/calibration.md shows it, with stock AIRSPEED limits unless changed."""
     config = FakeVehicleConfig(params={"AIRSPEED_MIN": (9.0, INT16),
                                        "AIRSPEED_MAX": (22.0, INT16)})
     return replace(config, **changes)

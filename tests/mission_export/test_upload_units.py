@@ -95,7 +95,7 @@ def test_speed_commands_skip_no_change():
 
 # -- read-back comparison -----------------------------------------------------------
 def as_ardupilot_reads_back(items: list[MissionItemInt]) -> list[MissionItemInt]:
-    """What the captures show ArduPilot returning for `items`."""
+    """What ArduPilot returns for `items` (docs/calibration.md)."""
     twin = {5: 0, 6: 3, 11: 10}
     out = [MissionItemInt(seq=0, frame=0, command=16, x=-353632610, y=1491652299, z=584.09)]
     for item in items[1:]:
