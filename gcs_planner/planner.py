@@ -16,11 +16,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs_planner.geo.frame import LocalFrame
 from gcs_planner.objective import HOLD_RUN_MAX_FRACTION, FleetObjective, PathCosts
 from gcs_planner.optimizers import OPTIMIZERS
 from gcs_planner.optimizers.base import OptimizerResult
 from gcs_planner.repair import pad_paths, repair_paths
-from gcs_planner.result import CostTerms, FleetVerification, FlightTrack, PlanResult, UAVPlan
+from gcs_planner.result import (
+    CostTerms,
+    FleetVerification,
+    FlightTrack,
+    GeodeticOrigin,
+    PlanResult,
+    UAVPlan,
+)
 from gcs_planner.scenario import ALGORITHMS, Scenario
 from gcs_planner.schedule import (
     FleetSchedule,
@@ -30,6 +38,7 @@ from gcs_planner.schedule import (
     schedule_fleet,
     with_hold,
 )
+from gcs_planner.terrain import terrain_for
 from gcs_planner.validity import check_plan
 from gcs_planner.vehicles import POINT_MASS
 
@@ -148,8 +157,14 @@ def plan_result(scenario: Scenario, found: Optimized, schedule: FleetSchedule,
     """The PlanResult of `found` flown on `schedule`: the one place a plan's speeds,
     arrivals, windows and T* are written, all from the schedule."""
     run, costs = found.run, found.costs
+    o = scenario.origin
+    frame = LocalFrame(o.lat_deg, o.lon_deg, o.alt_amsl_m)
     uavs = []
     for i, uav in enumerate(scenario.fleet):
+        path = found.paths[i]
+        lon, lat = frame.to_lonlat(path[:, 0], path[:, 1])
+        geodetic = [(float(a), float(b), float(o.alt_amsl_m + z))
+                    for a, b, z in zip(lat, lon, path[:, 2], strict=True)]
         terms = CostTerms(
             fuel=float(costs.fuel[i, 0]), angle=float(costs.angle[i, 0]),
             height=float(costs.height[i, 0]), threat=float(costs.threat[i, 0]),
@@ -159,6 +174,7 @@ def plan_result(scenario: Scenario, found: Optimized, schedule: FleetSchedule,
         s = schedule.uav(uav.id)
         uavs.append(UAVPlan(
             id=uav.id, waypoints_km=[tuple(float(c) for c in p) for p in found.paths[i]],
+            waypoints_geodetic=geodetic,
             length_m=float(costs.length_m[i, 0]),
             time_window_s=tuple(float(t) for t in s.time_window_s),
             speed_mps=float(s.speed_mps), arrival_s=float(s.arrival_s),
@@ -176,6 +192,8 @@ def plan_result(scenario: Scenario, found: Optimized, schedule: FleetSchedule,
         arrival_time_s=float(schedule.t_star),
         convergence=[float(c) for c in run.fleet_convergence],
         verification=verification, elapsed_s=time.perf_counter() - found.started,
+        origin=GeodeticOrigin(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_amsl_m=o.alt_amsl_m),
+        terrain=terrain_for(scenario).describe(),
     )
 
 

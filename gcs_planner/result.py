@@ -68,6 +68,8 @@ class UAVVerification(_Frozen):
     # The tightest corner: the tangent length its turn needs at the bank limit over
     # what its legs give (<= 1 flyable; 0 without corners or a bank limit).
     max_turn_need: float = 0.0
+    # samples (every <= 25 m) of the polyline inside a no-fly or threat zone
+    airspace_samples_inside: int = 0
 
 
 class FleetVerification(_Frozen):
@@ -85,6 +87,8 @@ class FleetVerification(_Frozen):
 class UAVPlan(_Frozen):
     id: str
     waypoints_km: list[Point3]  # start, P1..Pn, target
+    # the same points in WGS84: (lat_deg, lon_deg, alt_amsl_m)
+    waypoints_geodetic: list[Point3] | None = None
     length_m: float
     time_window_s: tuple[float, float]  # [L / vmax, L / vmin]
     speed_mps: float  # L / T*
@@ -92,6 +96,14 @@ class UAVPlan(_Frozen):
     hold_s: float = 0.0  # held before flying (the export: at the end of the climb) to meet T*
     costs: CostTerms
     convergence: list[float]  # this UAV's best J after each iteration
+
+
+class GeodeticOrigin(_Frozen):
+    """The local frame's origin (given or derived): altitude AMSL of z_m = 0."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
 
 
 class PlanResult(_Frozen):
@@ -110,3 +122,5 @@ class PlanResult(_Frozen):
     # What the repair pass after the optimizer changed (gcs_planner/repair.py), per UAV.
     repairs: list[str] = []
     elapsed_s: float
+    origin: GeodeticOrigin | None = None
+    terrain: dict | None = None  # what the terrain is (TerrainSurface.describe())
