@@ -21,6 +21,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from gcs_planner.airspace import airspace_for
 from gcs_planner.benchmark import BenchmarkResult
 from gcs_planner.result import FlightTrack, PlanResult
 from gcs_planner.scenario import Scenario
@@ -62,6 +63,20 @@ def _paths(result: PlanResult, tracks: Sequence[FlightTrack] | None) -> list[np.
         by_id = {t.uav_id: np.asarray(t.points_km, dtype=np.float64) for t in tracks}
         return [by_id[u.id] for u in result.uavs]
     return [np.asarray(u.waypoints_km, dtype=np.float64) for u in result.uavs]
+
+
+def _draw_airspace(ax: object, scenario: Scenario) -> None:
+    """No-fly polygons and threat circles, hatched red (a zone with a floor or ceiling
+    dashed: it can be over- or underflown)."""
+    from matplotlib.patches import Circle, Polygon
+
+    for zone in airspace_for(scenario).zones:
+        style = {"fill": False, "ec": "red", "lw": 1.4, "hatch": "//",
+                 "ls": "-" if zone.full_height or zone.kind == "circle" else "--"}
+        if zone.kind == "circle":
+            ax.add_patch(Circle(zone.center_km, zone.radius_km, **style))
+        else:
+            ax.add_patch(Polygon(zone.outline_km, closed=True, **style))
 
 
 def plan_png(
@@ -106,6 +121,7 @@ def plan_png(
     filled = ax2.contourf(xx, yy, zz, levels=14, cmap="terrain")
     ax2.contour(xx, yy, zz, levels=14, colors="k", linewidths=0.3, alpha=0.5)
     fig.colorbar(filled, ax=ax2, label="terrain z (m)", shrink=0.85)
+    _draw_airspace(ax2, scenario)
     for uav, path, wps, color in zip(result.uavs, paths, waypoints, colors, strict=True):
         ax2.plot(path[:, 0], path[:, 1], color=color, lw=2, label=uav.id)
         ax2.plot(wps[1:-1, 0], wps[1:-1, 1], "o", color=color, ms=3)

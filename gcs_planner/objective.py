@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs_planner.airspace import Airspace, airspace_for
+from gcs_planner.costs.airspace import airspace_cost
 from gcs_planner.costs.angle import angle_cost
 from gcs_planner.costs.coop import (
     SEPARATION_PIECES,
@@ -158,6 +160,7 @@ class FleetObjective:
     turn_radius_m: np.ndarray  # (U,) the tightest turn at vmax (0: may stop and turn)
     hold_s: np.ndarray  # (U, 1) longest hold added to the window (OPEN_WINDOW_S: no limit)
     hold_run_m: np.ndarray  # (U,) ground run of the takeoff climb, where a hold is flown
+    airspace: Airspace = Airspace(())  # no-fly and threat zones (a hard constraint)
 
     def __post_init__(self) -> None:
         m, p = self.samples_per_segment, self.separation_pieces
@@ -271,6 +274,7 @@ class FleetObjective:
             shared_target_radius_m=limits.shared_target_radius_m, shares_target=shares,
             separation_pieces=max(SEPARATION_PIECES, 3 * (k + 1)),
             turn_radius_m=radius, hold_s=hold, hold_run_m=run,
+            airspace=airspace_for(scenario),
         )
 
     # -- shapes -------------------------------------------------------------------
@@ -359,6 +363,10 @@ class FleetObjective:
             terms[4] += self.weights[1] * terms[8]
         else:
             terms[8] = 0.0
+        if self.airspace:
+            terms[4] += airspace_cost(self.airspace, feats[2], feats[3],
+                                      (p[2].reshape(u * n, -1) @ self._interp).reshape(-1),
+                                      ds_km, u * n, m).reshape(u, n)
         np.multiply(length_m, self._inv_speeds, out=terms[6:8])
         if self._holds:
             terms[7] += self.hold_s

@@ -16,6 +16,7 @@ import math
 from pathlib import Path
 from typing import Annotated, Literal
 
+import numpy as np
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -349,6 +350,92 @@ class Limits(_Strict):
     max_bank_deg: Annotated[Num, Field(gt=0.0, lt=90.0)] | None = None
 
 
+Position = tuple[Num, Num] | tuple[Num, Num, Num]  # GeoJSON: lon, lat (, altitude ignored)
+Ring = Annotated[list[Position], Field(min_length=4, max_length=10_000)]
+MAX_ZONES = 200
+
+
+def _check_ring(ring: list) -> None:
+    if tuple(ring[0][:2]) != tuple(ring[-1][:2]):
+        raise ValueError("a linear ring must end where it starts (RFC 7946 3.1.6)")
+    for p in ring:
+        if not (-180.0 <= p[0] <= 180.0 and -89.0 <= p[1] <= 89.0):
+            raise ValueError(f"position {list(p)} is not [lon, lat] in degrees "
+                             "(lon -180..180, lat -89..89)")
+
+
+class PolygonGeometry(_Strict):
+    type: Literal["Polygon"]
+    coordinates: Annotated[list[Ring], Field(min_length=1, max_length=100)]
+
+    @field_validator("coordinates")
+    @classmethod
+    def _rings(cls, v: list) -> list:
+        for ring in v:
+            _check_ring(ring)
+        return v
+
+
+class MultiPolygonGeometry(_Strict):
+    type: Literal["MultiPolygon"]
+    coordinates: Annotated[list[Annotated[list[Ring], Field(min_length=1, max_length=100)]],
+                           Field(min_length=1, max_length=100)]
+
+    @field_validator("coordinates")
+    @classmethod
+    def _rings(cls, v: list) -> list:
+        for polygon in v:
+            for ring in polygon:
+                _check_ring(ring)
+        return v
+
+
+class ZoneProperties(BaseModel):
+    """A no-fly feature's properties: floor_m / ceiling_m AMSL (absent: from the ground /
+    unlimited); other GeoJSON properties are kept as they are."""
+
+    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
+
+    name: Annotated[str, Field(strict=True, max_length=100)] | None = None
+    floor_m: Annotated[Num, Field(ge=-500.0, le=MAX_ABS_Z_M)] | None = None
+    ceiling_m: Annotated[Num, Field(ge=-500.0, le=MAX_ABS_Z_M)] | None = None
+
+    @model_validator(mode="after")
+    def _ordered(self) -> ZoneProperties:
+        if self.floor_m is not None and self.ceiling_m is not None and (
+                self.floor_m >= self.ceiling_m):
+            raise ValueError(f"floor_m {self.floor_m} must be below ceiling_m {self.ceiling_m}")
+        return self
+
+
+class NoFlyFeature(_Strict):
+    type: Literal["Feature"]
+    geometry: Annotated[PolygonGeometry | MultiPolygonGeometry, Field(discriminator="type")]
+    properties: ZoneProperties | None = None
+    id: Annotated[str, Field(strict=True, max_length=100)] | StrictInt | None = None
+
+
+class NoFlyZones(_Strict):
+    """`"no_fly"`: a GeoJSON FeatureCollection of Polygons and MultiPolygons (lon, lat)."""
+
+    type: Literal["FeatureCollection"]
+    features: Annotated[list[NoFlyFeature], Field(max_length=MAX_ZONES)]
+
+
+class LatLon(_Strict):
+    lat_deg: Annotated[Num, Field(ge=-89.0, le=89.0)]
+    lon_deg: Annotated[Num, Field(ge=-180.0, le=180.0)]
+
+
+class ThreatZone(_Strict):
+    """A circular threat zone: a cylinder of radius_m from the ground up to height_m
+    AMSL (as the no-fly ceilings); no flight inside it."""
+
+    center: LatLon
+    radius_m: Annotated[Num, Field(gt=0.0, le=200_000.0)]
+    height_m: Annotated[Num, Field(ge=-500.0, le=MAX_ABS_Z_M)]
+
+
 class Scenario(_Strict):
     version: Literal[1]
     name: Annotated[str, Field(strict=True, min_length=1, max_length=100)]
@@ -359,6 +446,8 @@ class Scenario(_Strict):
     planner: PlannerSettings = PlannerSettings()
     mission: MissionSettings = MissionSettings()
     limits: Limits = Limits()
+    no_fly: NoFlyZones | None = None
+    threats: Annotated[list[ThreatZone], Field(max_length=MAX_ZONES)] = []
 
     @model_validator(mode="before")
     @classmethod
@@ -440,6 +529,9 @@ class Scenario(_Strict):
             model = terrain_for(self)
         except TerrainCoverageError as exc:
             raise ValueError(str(exc)) from None
+        from gcs_planner.airspace import airspace_for
+
+        airspace = airspace_for(self)
         for i, uav in enumerate(self.fleet):
             for field in ("start", "target"):
                 p = getattr(uav, field)
@@ -459,6 +551,14 @@ class Scenario(_Strict):
                         f"{where} {list(p)} is {depth:.1f} m below the terrain "
                         f"(ground {ground:.1f} m): inside a mountain"
                     )
+                if airspace:
+                    z = max(p[2], ground)  # a start on the ground takes off there
+                    k = int(airspace.zone_at(np.array([p[0]]), np.array([p[1]]),
+                                             np.array([z]))[0])
+                    if k >= 0:
+                        raise ValueError(f"{where} {list(p)} is inside "
+                                         f"{airspace.zones[k].name}: a UAV may not start or "
+                                         "end in a no-fly or threat zone")
             if uav.start[:2] == uav.target[:2]:
                 raise ValueError(f"fleet.{i} ({uav.id}): start and target have the same x, y")
         from gcs_planner.admission import input_problems  # it needs the whole scenario
