@@ -60,7 +60,8 @@ def page_config(settings: SettingsDep) -> PageConfig:
 
 
 def terrain_grid(scenario: Scenario, n: int) -> TerrainGrid:
-    """The scenario's terrain height (m) on n x n nodes spanning its bounds."""
+    """The scenario's terrain height (m) on n x n nodes spanning its bounds (the one
+    terrain interface: the analytic model or a DEM)."""
     x = np.linspace(*scenario.bounds.x_km, n)
     y = np.linspace(*scenario.bounds.y_km, n)
     xx, yy = np.meshgrid(x, y)
