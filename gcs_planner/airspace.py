@@ -31,6 +31,10 @@ if TYPE_CHECKING:
     from gcs_planner.geo.frame import LocalFrame
 
 EDGE_STEP_KM = 0.5
+# At most this many edges after densifying (the step grows for zones this long) and
+# this many sample-edge pairs in one array (larger batches are done in blocks).
+MAX_EDGES = 50_000
+MAX_PAIRS = 2_000_000
 # The margin the optimizer keeps from a zone: horizontally (an autopilot's tracking
 # error, a fixed wing's turn past a waypoint) and vertically (as limits.min_clearance_m).
 MARGIN_KM = 0.2
@@ -65,8 +69,16 @@ class Zone:
         """No floor and no ceiling: a fence can hold it (MAVLink fences are 2-D)."""
         return self.floor_m == -math.inf and self.ceiling_m == math.inf
 
+    def _blocks(self, n: int) -> list[slice]:
+        e = 1 if self.edges_km is None else len(self.edges_km)
+        step = max(1, MAX_PAIRS // e)
+        return [slice(i, i + step) for i in range(0, n, step)]
+
     def signed_distance_km(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Horizontal distance to the footprint's boundary, positive inside: (n,)."""
+        if self.kind != "circle" and len(x) * len(self.edges_km) > MAX_PAIRS:
+            return np.concatenate([self.signed_distance_km(x[b], y[b])
+                                   for b in self._blocks(len(x))])
         if self.kind == "circle":
             cx, cy = self.center_km  # type: ignore[misc]
             return self.radius_km - np.hypot(x - cx, y - cy)
@@ -83,6 +95,8 @@ class Zone:
 
     def contains_xy(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Inside the footprint (boundary points count as inside for circles): (n,)."""
+        if self.kind != "circle" and len(x) * len(self.edges_km) > MAX_PAIRS:
+            return np.concatenate([self.contains_xy(x[b], y[b]) for b in self._blocks(len(x))])
         if self.kind == "circle":
             cx, cy = self.center_km  # type: ignore[misc]
             return np.hypot(x - cx, y - cy) <= self.radius_km
@@ -139,26 +153,31 @@ class Airspace:
         return pen
 
 
-def _densified(ring: list) -> np.ndarray:
-    """A ring's vertices (lon, lat) with points every <= EDGE_STEP_KM inserted (linear
-    in lon/lat): (M, 2)."""
+def _edge_km(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Approximate lengths (km) of edges a -> b, (E, 2) lon/lat each."""
+    return np.hypot((b[:, 0] - a[:, 0]) * 111.32 * np.cos(np.radians(0.5 * (a[:, 1] + b[:, 1]))),
+                    (b[:, 1] - a[:, 1]) * 110.57)
+
+
+def _densified(ring: list, step_km: float) -> np.ndarray:
+    """A ring's vertices (lon, lat) with points every <= step_km inserted (linear in
+    lon/lat): (M, 2)."""
     pts = np.asarray([p[:2] for p in ring], dtype=np.float64)
     out = [pts[:1]]
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
-        km = math.hypot((b[0] - a[0]) * 111.32 * math.cos(math.radians(0.5 * (a[1] + b[1]))),
-                        (b[1] - a[1]) * 110.57)
-        n = max(1, math.ceil(km / EDGE_STEP_KM))
+    lengths = _edge_km(pts[:-1], pts[1:])
+    for a, b, km in zip(pts[:-1], pts[1:], lengths, strict=True):
+        n = max(1, math.ceil(km / step_km))
         f = (np.arange(1, n + 1) / n)[:, None]
         out.append(a + f * (b - a))
     return np.concatenate(out)
 
 
 def _polygon_zone(name: str, rings: list[list], floor: float, ceiling: float,
-                  frame: LocalFrame) -> Zone:
+                  frame: LocalFrame, step_km: float) -> Zone:
     edges = []
     outline = None
     for ring in rings:
-        ll = _densified(ring)
+        ll = _densified(ring, step_km)
         x, y = frame.from_lonlat(ll[:, 0], ll[:, 1])
         edges.append(np.stack([x[:-1], y[:-1], x[1:], y[1:]], axis=1))
         if outline is None:
@@ -188,7 +207,16 @@ def _airspace(key: str) -> Airspace:
     o = parts.origin
     frame = LocalFrame(o.lat_deg, o.lon_deg, o.alt_amsl_m)
     zones: list[Zone] = []
+    step_km = EDGE_STEP_KM
     if parts.no_fly is not None:
+        total_km = 0.0
+        for feature in parts.no_fly.features:
+            g = feature.geometry
+            for rings in ([g.coordinates] if g.type == "Polygon" else g.coordinates):
+                for ring in rings:
+                    pts = np.asarray([p[:2] for p in ring], dtype=np.float64)
+                    total_km += float(_edge_km(pts[:-1], pts[1:]).sum())
+        step_km = max(EDGE_STEP_KM, total_km / MAX_EDGES)
         for i, feature in enumerate(parts.no_fly.features):
             props = feature.properties
             label = f"no_fly.features.{i}"
@@ -202,7 +230,7 @@ def _airspace(key: str) -> Airspace:
             polygons = [g.coordinates] if g.type == "Polygon" else g.coordinates
             for j, rings in enumerate(polygons):
                 name = label if len(polygons) == 1 else f"{label} polygon {j}"
-                zones.append(_polygon_zone(name, rings, floor, ceiling, frame))
+                zones.append(_polygon_zone(name, rings, floor, ceiling, frame, step_km))
     for i, t in enumerate(parts.threats):
         x, y = frame.from_lonlat(np.array([t.center.lon_deg]), np.array([t.center.lat_deg]))
         r = t.radius_m / 1000.0

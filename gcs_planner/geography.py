@@ -57,7 +57,8 @@ def _resolve_dem(dem: dict, context: dict) -> dict | None:
     except ValidationError:
         return None
     if src.path is not None:
-        if not context.get("allow_dem_path", True):
+        if not context.get("allow_dem_path", False):
+            # validation without parse_scenario's context (the HTTP body): no file reads
             raise ValueError("terrain.dem.path: this service reads DEMs only by id: upload "
                              "the file with POST /terrain and give its id")
         p = Path(src.path).expanduser()

@@ -353,6 +353,7 @@ class Limits(_Strict):
 Position = tuple[Num, Num] | tuple[Num, Num, Num]  # GeoJSON: lon, lat (, altitude ignored)
 Ring = Annotated[list[Position], Field(min_length=4, max_length=10_000)]
 MAX_ZONES = 200
+MAX_ZONE_VERTICES = 20_000
 
 
 def _check_ring(ring: list) -> None:
@@ -420,6 +421,18 @@ class NoFlyZones(_Strict):
 
     type: Literal["FeatureCollection"]
     features: Annotated[list[NoFlyFeature], Field(max_length=MAX_ZONES)]
+
+    @model_validator(mode="after")
+    def _size(self) -> NoFlyZones:
+        n = 0
+        for f in self.features:
+            g = f.geometry
+            for polygon in ([g.coordinates] if g.type == "Polygon" else g.coordinates):
+                n += sum(len(ring) for ring in polygon)
+        if n > MAX_ZONE_VERTICES:
+            raise ValueError(f"{n} positions in all; at most {MAX_ZONE_VERTICES} "
+                             "(simplify the zones)")
+        return self
 
 
 class LatLon(_Strict):
