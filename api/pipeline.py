@@ -33,6 +33,7 @@ from gcs_planner.planner import optimize, plan_result
 from gcs_planner.result import FlightTrack, PlanResult
 from gcs_planner.scenario import Scenario
 from gcs_planner.validity import check_plan
+from mission_export.fence import Fence, fence_for, fence_items
 from mission_export.missions import MissionSet
 from mission_export.missions.sync import draft_missions, finalise_missions, schedule_missions
 from mission_export.qgc_plan import format_plan
@@ -94,15 +95,30 @@ def _finite_or_none(value: Any) -> Any:
     return value
 
 
-def plan_document(result: PlanResult, missions: MissionSet) -> dict:
-    """The content of plan.json: the PlanResult's fields, then "missions"."""
+def fence_section(fence: Fence) -> dict:
+    """plan.json's "fence": what each .plan's geoFence (and an upload) holds."""
+    return {
+        "items": len(fence_items(fence)),
+        "polygons": [{"inclusion": p.inclusion, "vertices": len(p.vertices)}
+                     for p in fence.polygons],
+        "circles": [{"inclusion": c.inclusion, "center": [c.lat_deg, c.lon_deg],
+                     "radius_m": c.radius_m} for c in fence.circles],
+        "notes": list(fence.notes),
+    }
+
+
+def plan_document(result: PlanResult, missions: MissionSet, fence: Fence | None = None) -> dict:
+    """The content of plan.json: the PlanResult's fields, then "missions" (and "fence")."""
     doc = result.model_dump(mode="json")
     doc["missions"] = missions_section(missions)
+    if fence is not None:
+        doc["fence"] = fence_section(fence)
     return _finite_or_none(doc)
 
 
-def plan_json(result: PlanResult, missions: MissionSet) -> bytes:
-    return (json.dumps(plan_document(result, missions), indent=2, allow_nan=False) + "\n").encode()
+def plan_json(result: PlanResult, missions: MissionSet, fence: Fence | None = None) -> bytes:
+    return (json.dumps(plan_document(result, missions, fence), indent=2, allow_nan=False)
+            + "\n").encode()
 
 
 def tracks_json(missions: MissionSet) -> bytes:
@@ -149,7 +165,8 @@ def run_pipeline(
     tracks = [m.track for m in missions.missions]
     verification = check_plan(scenario, tracks, schedule=schedule, profile=draft.profile)
     result = plan_result(scenario, found, schedule, verification)
-    files: dict[str, bytes] = {"plan.json": plan_json(result, missions)}
+    fence = fence_for(scenario, tracks)
+    files: dict[str, bytes] = {"plan.json": plan_json(result, missions, fence)}
     for m in missions.missions:
         files[f"{m.uav_id}.waypoints"] = format_waypoints(m.items).encode()
         # as mission_export.files.write_mission_files: cruise (fixed wing) or hover
@@ -157,7 +174,7 @@ def run_pipeline(
         files[f"{m.uav_id}.plan"] = format_plan(
             m.items, vehicle_type=missions.vehicle_type,  # type: ignore[arg-type]
             cruise_speed_mps=m.speed_mps, hover_speed_mps=m.speed_mps,
-            firmware=m.autopilot).encode()  # type: ignore[arg-type]
+            firmware=m.autopilot, fence=fence).encode()  # type: ignore[arg-type]
     if plot:
         files["plot.png"] = plan_png(scenario, result, tracks)
     return PlanOutput(result=result, missions=missions, files=files)

@@ -117,6 +117,8 @@ class VehicleUpload(_Out):
     error_code: str | None = None  # a MAV_MISSION_RESULT name for refusals by the vehicle
     stage: str | None = None  # where it failed: connect, upload, read-back, ...
     warnings: list[str] = []
+    fence_items: int = 0  # geofence items accepted (0: no fence sent)
+    fence_verified: bool = False  # the fence read back matched
 
 
 class UploadResponse(_Out):

@@ -5,17 +5,20 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
+from mission_export.fence import Fence
 from mission_export.missions import MissionSet
 from mission_export.qgc_plan import write_plan
 from mission_export.waypoints import write_waypoints
 
 
 def write_mission_files(directory: str | Path, missions: MissionSet, *,
-                        firmware: Literal["ardupilot", "px4"] | None = None) -> list[Path]:
+                        firmware: Literal["ardupilot", "px4"] | None = None,
+                        fence: Fence | None = None) -> list[Path]:
     """Write every UAV's `.waypoints` (QGC WPL 110) and `.plan` into `directory`
     (created if missing); returns the paths written. The .plan's cruise (fixed wing)
     or hover (multirotor) speed is the UAV's commanded speed; its firmwareType is
-    `firmware`, default each UAV's own autopilot (`UAVMission.autopilot`)."""
+    `firmware`, default each UAV's own autopilot (`UAVMission.autopilot`); its
+    geoFence `fence` (mission_export.fence)."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -25,6 +28,6 @@ def write_mission_files(directory: str | Path, missions: MissionSet, *,
         plan = out / f"{m.uav_id}.plan"
         write_plan(plan, m.items, vehicle_type=missions.vehicle_type,  # type: ignore[arg-type]
                    cruise_speed_mps=m.speed_mps, hover_speed_mps=m.speed_mps,
-                   firmware=firmware or m.autopilot)  # type: ignore[arg-type]
+                   firmware=firmware or m.autopilot, fence=fence)  # type: ignore[arg-type]
         written += [wp, plan]
     return written

@@ -24,6 +24,7 @@ from typing import Any, Literal
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from mission_export.fence import Fence, FenceFormatError, fence_from_section, geofence_section
 from mission_export.items import (
     CMD_NAV_WAYPOINT,
     FRAME_GLOBAL,
@@ -68,6 +69,7 @@ class PlanDocument:
     cruise_speed_mps: float
     hover_speed_mps: float
     ground_station: str
+    fence: Fence = Fence()  # the geoFence section (empty: no fence)
 
 
 def _param(value: float) -> float | None:
@@ -84,8 +86,10 @@ def plan_dict(
     cruise_speed_mps: float,
     hover_speed_mps: float | None = None,
     firmware: Literal["ardupilot", "px4"] = "ardupilot",
+    fence: Fence | None = None,
 ) -> dict[str, Any]:
-    """The `.plan` as a dict. items: item 0 = home (becomes plannedHomePosition)."""
+    """The `.plan` as a dict. items: item 0 = home (becomes plannedHomePosition);
+    fence: the geoFence section (mission_export.fence), else an empty one."""
     if firmware not in FIRMWARE_TYPES:
         raise PlanFormatError(f"firmware must be one of {sorted(FIRMWARE_TYPES)}, "
                               f"got {firmware!r}")
@@ -122,7 +126,7 @@ def plan_dict(
     hover = cruise_speed_mps if hover_speed_mps is None else hover_speed_mps
     return {
         "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "geoFence": geofence_section(fence or Fence()),
         "groundStation": GROUND_STATION,
         "mission": {
             "cruiseSpeed": float(cruise_speed_mps),
@@ -146,10 +150,11 @@ def format_plan(
     cruise_speed_mps: float,
     hover_speed_mps: float | None = None,
     firmware: Literal["ardupilot", "px4"] = "ardupilot",
+    fence: Fence | None = None,
 ) -> str:
     """The `.plan` JSON text (indented as QGroundControl writes it, no NaN tokens)."""
     data = plan_dict(items, vehicle_type=vehicle_type, cruise_speed_mps=cruise_speed_mps,
-                     hover_speed_mps=hover_speed_mps, firmware=firmware)
+                     hover_speed_mps=hover_speed_mps, firmware=firmware, fence=fence)
     return json.dumps(data, indent=4, allow_nan=False) + "\n"
 
 
@@ -161,10 +166,11 @@ def write_plan(
     cruise_speed_mps: float,
     hover_speed_mps: float | None = None,
     firmware: Literal["ardupilot", "px4"] = "ardupilot",
+    fence: Fence | None = None,
 ) -> None:
     """Write `items` (item 0 = home) as a QGroundControl `.plan` file."""
     text = format_plan(items, vehicle_type=vehicle_type, cruise_speed_mps=cruise_speed_mps,
-                       hover_speed_mps=hover_speed_mps, firmware=firmware)
+                       hover_speed_mps=hover_speed_mps, firmware=firmware, fence=fence)
     Path(path).write_text(text, encoding="utf-8", newline="\n")
 
 
@@ -260,8 +266,13 @@ def parse_plan(text: str) -> PlanDocument:
         items.append(item)
     for key in ("geoFence", "rallyPoints"):
         _get(data, key, dict, "")
+    try:
+        fence = fence_from_section(data["geoFence"])
+    except FenceFormatError as exc:
+        raise PlanFormatError(str(exc)) from None
     return PlanDocument(items=items, firmware_type=firmware, vehicle_type=vehicle,
-                        cruise_speed_mps=cruise, hover_speed_mps=hover, ground_station=station)
+                        cruise_speed_mps=cruise, hover_speed_mps=hover, ground_station=station,
+                        fence=fence)
 
 
 def read_plan(path: str | Path) -> PlanDocument:

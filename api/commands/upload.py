@@ -74,7 +74,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--home-item", choices=HOME_ITEM_POLICIES, default="auto",
                         help="upload item 0 (home): auto = only to ArduPilot (default)")
     parser.add_argument("--no-verify", action="store_true",
-                        help="skip reading the mission back")
+                        help="skip reading the mission (and fence) back")
+    parser.add_argument("--no-fence", action="store_true",
+                        help="upload only the mission, not the geofence of <vehicle>.plan")
     parser.add_argument("--json", action="store_true",
                         help="print the results as JSON instead of lines")
 
@@ -98,11 +100,36 @@ def _read_missions(directory: Path, names: list[str]) -> tuple[dict, list[str]]:
     return missions, problems
 
 
+def _read_fences(directory: Path, names: list[str]) -> tuple[dict, list[str]]:
+    """The fence items of each <vehicle>.plan's geoFence (none without a .plan file)."""
+    from mission_export.fence import fence_items
+    from mission_export.qgc_plan import PlanFormatError, read_plan
+
+    fences: dict[str, list[MissionItemInt]] = {}
+    problems: list[str] = []
+    for name in names:
+        path = directory / f"{name}.plan"
+        if not path.exists():
+            continue
+        try:
+            fence = read_plan(path).fence
+        except (OSError, PlanFormatError) as exc:
+            problems.append(f"--vehicle {name}: {exc}")
+            continue
+        if fence:
+            fences[name] = fence_items(fence)
+    return fences, problems
+
+
 def format_result(result: UploadResult) -> str:
     """One line: name, OK/FAILED, items, verified, autopilot, time; or the error."""
     if result.ok:
         check = "verified" if result.verified else "not verified"
-        return (f"{result.vehicle}: OK {result.items} items {check} "
+        fence = ""
+        if result.fence_items:
+            fence = (f", fence {result.fence_items} items "
+                     f"{'verified' if result.fence_verified else 'not verified'}")
+        return (f"{result.vehicle}: OK {result.items} items {check}{fence} "
                 f"({result.autopilot}, {result.elapsed_s:.2f} s)")
     return f"{result.vehicle}: FAILED {result.error} ({result.elapsed_s:.2f} s)"
 
@@ -123,6 +150,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: DIR {args.dir} is not a directory", file=sys.stderr)
         return EXIT_BAD_INPUT
     missions, problems = _read_missions(args.dir, names)
+    fences: dict = {}
+    if not args.no_fence:
+        fences, fence_problems = _read_fences(args.dir, names)
+        problems += fence_problems
     if problems:
         for problem in problems:
             print(f"error: {problem}", file=sys.stderr)
@@ -132,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
                             heartbeat_timeout_s=min(args.heartbeat_timeout, args.timeout),
                             set_speed_limits=args.set_speed_limits,
                             home_item=args.home_item, verify=not args.no_verify)
-    results = upload_missions(missions, dict(args.vehicles), options=options)
+    results = upload_missions(missions, dict(args.vehicles), options=options, fences=fences)
     if args.json:
         print(json.dumps({"results": [r.to_dict() for r in results.values()]}, indent=2))
     else:

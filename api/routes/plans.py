@@ -34,6 +34,8 @@ from api.schemas import (
 from api.store import JobRecord, JobStore
 from gcs_planner.result import PlanResult
 from gcs_planner.scenario import Algorithm, Scenario
+from mission_export.fence import fence_items
+from mission_export.qgc_plan import parse_plan
 from mission_export.upload import UploadOptions, upload_missions
 from mission_export.waypoints import parse_waypoints
 
@@ -331,11 +333,17 @@ def upload_plan(
         raise problem(422, "invalid upload request", errors)
 
     missions = {}
+    fences = {}
     for uav in body.vehicles:
         stored = store.file(job_id, f"{uav}.waypoints")
         if stored is None:
             raise problem(404, f"plan {job_id} has no mission for {uav!r}")
         missions[uav] = parse_waypoints(stored.data.decode("utf-8"))
+        plan_file = store.file(job_id, f"{uav}.plan")
+        if plan_file is not None:  # its geoFence goes up with the mission
+            fence = parse_plan(plan_file.data.decode("utf-8")).fence
+            if fence:
+                fences[uav] = fence_items(fence)
     connections = {uav: settings.vehicles[name] for uav, name in body.vehicles.items()}
 
     with ExitStack() as held:
@@ -347,7 +355,8 @@ def upload_plan(
         try:
             results = upload_missions(
                 missions, connections,
-                options=UploadOptions(total_timeout_s=settings.upload_timeout_s))
+                options=UploadOptions(total_timeout_s=settings.upload_timeout_s),
+                fences=fences)
         except Exception as exc:  # the uploader reports per vehicle; this is a total failure
             metrics.uploads.labels("error").inc()
             raise problem(502, f"upload failed: {type(exc).__name__}: {exc}") from exc
@@ -363,7 +372,8 @@ def upload_plan(
             uav_id=uav, vehicle=name, accepted=bool(r.accepted), verified=bool(r.verified),
             items=int(r.items), elapsed_s=float(r.elapsed_s), autopilot=r.autopilot,
             error=r.error, error_code=r.error_code, stage=r.stage,
-            warnings=[str(w) for w in r.warnings])
+            warnings=[str(w) for w in r.warnings], fence_items=int(r.fence_items),
+            fence_verified=bool(r.fence_verified))
     ok = all(v.accepted and v.verified and v.error is None for v in out.values())
     for v in out.values():
         metrics.uploads.labels("verified" if v.accepted and v.verified and v.error is None

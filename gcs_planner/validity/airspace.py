@@ -9,7 +9,7 @@ from gcs_planner.airspace import airspace_for
 from gcs_planner.validity import Finding, PlanView
 from gcs_planner.validity._geometry import fmt_point, sample_track
 
-ORDER = 35
+ORDER = 36
 # Denser than the clearance check's 100 m: a zone's corner is cut in less.
 AIRSPACE_SPACING_M = 25.0
 

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from mission_export.items import MISSION_TYPE_MISSION, MissionItemInt
+from mission_export.items import MissionItemInt
 from mission_export.upload.compare import ack_text, item_from_message
 from mission_export.upload.errors import MissionAckError, MissionTimeoutError
 
@@ -79,21 +79,21 @@ class MissionDownload:
     def _send_list(self) -> None:
         target_system, target_component = self.session.link.target
         self.session._send(self.session.link.mav.mission_request_list_encode(
-            target_system, target_component, MISSION_TYPE_MISSION), STAGE)
+            target_system, target_component, self.session.mission_type), STAGE)
         self.lists_sent += 1
         self.wait_until = time.monotonic() + self.options.request_timeout_s
 
     def _request_next(self) -> None:
         target_system, target_component = self.session.link.target
         self.session._send(self.session.link.mav.mission_request_int_encode(
-            target_system, target_component, len(self.items), MISSION_TYPE_MISSION), STAGE)
+            target_system, target_component, len(self.items), self.session.mission_type), STAGE)
         self.wait_until = time.monotonic() + self.options.item_timeout_s
 
     def _finish(self) -> None:
         target_system, target_component = self.session.link.target
         self.session._send(self.session.link.mav.mission_ack_encode(
             target_system, target_component, mavlink2.MAV_MISSION_ACCEPTED,
-            MISSION_TYPE_MISSION), STAGE)
+            self.session.mission_type), STAGE)
         self.state = State.DONE
 
     # -- handlers -------------------------------------------------------------

@@ -17,20 +17,25 @@ from mission_export.upload.session import VehicleSession
 
 def upload_mission(connection: str, items: Sequence[MissionItemInt], *,
                    options: UploadOptions | None = None,
-                   vehicle: str | None = None) -> UploadResult:
+                   vehicle: str | None = None,
+                   fence: Sequence[MissionItemInt] = ()) -> UploadResult:
     """Upload one mission (item 0 = home) to the vehicle on `connection` and
-    read it back. Never raises for the vehicle's failure: see the result."""
+    read it back; then its fence (mission_export.fence items), if any, and read
+    that back. Never raises for the vehicle's failure: see the result."""
     options = options or UploadOptions()
     vehicle = vehicle or connection
     started = time.monotonic()
     deadline = started + options.total_timeout_s
     session: VehicleSession | None = None
     verified = False
+    fence_verified = False
     error: MissionUploadError | None = None
     try:
         session = VehicleSession.open(connection, vehicle=vehicle, options=options,
                                       deadline=deadline)
         _sent, verified = session.upload(items)
+        if fence:
+            fence_verified = session.upload_fence(fence)
     except MissionUploadError as exc:
         error = exc
     except Exception as exc:  # a bug must not take the other vehicles down
@@ -51,12 +56,16 @@ def upload_mission(connection: str, items: Sequence[MissionItemInt], *,
         error=str(error) if error else None,
         error_code=error.code if error else None,
         stage=error.stage if error else None,
-        warnings=tuple(session.warnings) if session is not None else ())
+        warnings=tuple(session.warnings) if session is not None else (),
+        fence_items=session.fence_items if session is not None else 0,
+        fence_verified=fence_verified)
 
 
 def upload_missions(missions: Mapping[str, Sequence[MissionItemInt]],
                     connections: Mapping[str, str], *,
-                    options: UploadOptions | None = None) -> dict[str, UploadResult]:
+                    options: UploadOptions | None = None,
+                    fences: Mapping[str, Sequence[MissionItemInt]] | None = None
+                    ) -> dict[str, UploadResult]:
     """Upload each vehicle's mission concurrently (one thread and connection
     each). One result per vehicle in `missions`, in its order; a vehicle
     without a connection, or sharing one with another, fails alone."""
@@ -86,7 +95,8 @@ def upload_missions(missions: Mapping[str, Sequence[MissionItemInt]],
         with ThreadPoolExecutor(max_workers=len(jobs),
                                 thread_name_prefix="mission-upload") as pool:
             futures = {vehicle: pool.submit(upload_mission, connection, missions[vehicle],
-                                            options=options, vehicle=vehicle)
+                                            options=options, vehicle=vehicle,
+                                            fence=(fences or {}).get(vehicle, ()))
                        for vehicle, connection in jobs.items()}
             for vehicle, future in futures.items():
                 results[vehicle] = future.result()

@@ -91,6 +91,8 @@ class UploadResult:
     error_code: str | None = None
     stage: str | None = None
     warnings: tuple[str, ...] = field(default_factory=tuple)
+    fence_items: int = 0  # fence items accepted by the vehicle (0: none sent)
+    fence_verified: bool = False  # the fence read back matched
 
     @property
     def ok(self) -> bool:

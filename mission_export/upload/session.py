@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from mission_export.fence import MISSION_TYPE_FENCE, fence_differences
 from mission_export.items import MISSION_TYPE_MISSION, MissionItemInt
 from mission_export.mavlink_link import LinkError, MavlinkLink, VehicleIdentity
 from mission_export.upload import speed_limits
@@ -62,6 +63,9 @@ class VehicleSession:
         self.warnings: list[str] = []
         self.accepted = False
         self.items_sent = 0
+        # which of the vehicle's stores the protocol steps address (mission or fence)
+        self.mission_type = MISSION_TYPE_MISSION
+        self.fence_items = 0
 
     @classmethod
     def open(cls, connection: str, *, vehicle: str | None = None,
@@ -139,7 +143,7 @@ class VehicleSession:
         target = getattr(msg, "target_system", 0)
         if target not in (0, self.options.source_system):
             return False
-        return getattr(msg, "mission_type", MISSION_TYPE_MISSION) == MISSION_TYPE_MISSION
+        return getattr(msg, "mission_type", MISSION_TYPE_MISSION) == self.mission_type
 
     # -- steps -----------------------------------------------------------------
     def prepare(self, items: Sequence[MissionItemInt]) -> list[MissionItemInt]:
@@ -229,11 +233,27 @@ class VehicleSession:
         target_system, target_component = self.link.target
         msg = self._request(
             self.link.mav.mission_clear_all_encode(target_system, target_component,
-                                                   MISSION_TYPE_MISSION),
+                                                   self.mission_type),
             "clear", self.options.request_timeout_s,
             lambda m: m.get_type() == "MISSION_ACK", "MISSION_ACK")
         if msg.type != mavlink2.MAV_MISSION_ACCEPTED:  # pragma: no cover - _request raises
             raise MissionAckError(self.vehicle, "clear", msg.type, ack_text(msg.type))
+
+    def upload_fence(self, items: Sequence[MissionItemInt]) -> bool:
+        """The fence (mission_type FENCE items, mission_export.fence) through the same
+        transfer, then (if asked) read back and compared; True when verified."""
+        self.mission_type = MISSION_TYPE_FENCE
+        try:
+            UploadTransfer(self, list(items)).run()
+            self.fence_items = len(items)
+            if not self.options.verify:
+                return False
+            differences = fence_differences(items, self.read_mission())
+            if differences:
+                raise ReadbackMismatchError(self.vehicle, ["fence: " + d for d in differences])
+            return True
+        finally:
+            self.mission_type = MISSION_TYPE_MISSION
 
     def upload(self, items: Sequence[MissionItemInt]) -> tuple[int, bool]:
         """Preflight, transfer and (if asked) read-back; (items sent, verified)."""

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from mission_export.items import MISSION_TYPE_MISSION, MissionItemInt
+from mission_export.items import MissionItemInt
 from mission_export.mavlink_link import enum_name
 from mission_export.upload.compare import ack_text, item_text
 from mission_export.upload.errors import (
@@ -125,7 +125,7 @@ class UploadTransfer:
     def _send_count(self) -> None:
         target_system, target_component = self.session.link.target
         self.session._send(self.session.link.mav.mission_count_encode(
-            target_system, target_component, self.count, MISSION_TYPE_MISSION), STAGE)
+            target_system, target_component, self.count, self.session.mission_type), STAGE)
         self.count_sends += 1
         self.count_sent_at = time.monotonic()
         self.wait_until = self.count_sent_at + self.options.request_timeout_s
@@ -136,7 +136,7 @@ class UploadTransfer:
         self.session._send(self.session.link.mav.mission_item_int_encode(
             target_system, target_component, seq, item.frame, item.command, item.current,
             item.autocontinue, item.param1, item.param2, item.param3, item.param4,
-            item.x, item.y, item.z, MISSION_TYPE_MISSION), STAGE)
+            item.x, item.y, item.z, self.session.mission_type), STAGE)
 
     def _restart(self, why: str) -> None:
         """Start the transfer again: the vehicle requests from seq 0 (items it had stay
