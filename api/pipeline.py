@@ -108,11 +108,12 @@ def fence_section(fence: Fence) -> dict:
 
 
 def plan_document(result: PlanResult, missions: MissionSet, fence: Fence | None = None) -> dict:
-    """The content of plan.json: the PlanResult's fields, then "missions" (and "fence")."""
+    """The content of plan.json: the PlanResult's fields, then "missions" (with the
+    geofence every .plan holds and an upload sends, "missions.fence")."""
     doc = result.model_dump(mode="json")
     doc["missions"] = missions_section(missions)
     if fence is not None:
-        doc["fence"] = fence_section(fence)
+        doc["missions"]["fence"] = fence_section(fence)
     return _finite_or_none(doc)
 
 

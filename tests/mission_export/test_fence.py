@@ -73,7 +73,7 @@ def test_the_fence_holds_the_bounds_and_the_zones_not_overflown(planned):
     assert (len(fence.polygons) == 2) == over
     assert bool(fence.notes) == over
     doc = json.loads((out / "plan.json").read_text())
-    assert doc["fence"]["items"] == len(fence_items(fence))
+    assert doc["missions"]["fence"]["items"] == len(fence_items(fence))
 
 
 def test_items_and_plan_section_round_trip(planned):
