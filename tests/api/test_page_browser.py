@@ -10,6 +10,7 @@ error fails a test (the one 422 a test provokes on purpose is the only exception
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import time
@@ -244,6 +245,30 @@ def test_a_422_is_shown_next_to_its_field(page, server):
     assert page.locator("#pane-scenario").is_visible()  # switched to where the field is
     assert page.locator("#run-errors").inner_text().startswith("The input is invalid")
     shot(page, "error-422")
+
+
+def test_a_json_file_with_a_geodetic_start_loads_as_local(page, server, tmp_path):
+    scenario = json.loads((ROOT / "scenarios" / "paper-case1.json").read_text())
+    scenario["name"] = "from-a-file"
+    origin = scenario["origin"]
+    scenario["fleet"][0]["start"] = {"lat_deg": origin["lat_deg"], "lon_deg": origin["lon_deg"],
+                                     "alt_m": 0, "alt_ref": "agl"}
+    path = tmp_path / "mine.json"
+    path.write_text(json.dumps(scenario))
+    open_page(page, server)
+    page.set_input_files("#scenario-file", str(path))
+    page.wait_for_selector('.leaflet-marker-icon[title="uav1 start"]', timeout=WAIT_MS)
+    assert page.input_value("#sc-name") == "from-a-file"
+    # the service made the lat/lon start local: the origin is (0, 0)
+    assert abs(float(page.input_value('[data-path="fleet.0.start.0"]'))) < 1e-3
+    assert abs(float(page.input_value('[data-path="fleet.0.start.1"]'))) < 1e-3
+    # not JSON: said in words, nothing else changes
+    bad = tmp_path / "bad.json"
+    bad.write_text("{ nope")
+    page.set_input_files("#scenario-file", str(bad))
+    page.wait_for_function("document.querySelector('#scenario-error').textContent"
+                           ".includes('bad.json is not JSON')", timeout=WAIT_MS)
+    assert page.input_value("#sc-name") == "from-a-file"
 
 
 def test_drag_a_start_edits_the_table_and_keys_move_between_tabs(page, server):

@@ -278,3 +278,15 @@ def test_validate_gives_the_scenario_the_service_plans(client):
     assert r.status_code == 200, r.text
     start = r.json()["fleet"][0]["start"]
     assert len(start) == 3 and abs(start[0]) < 1e-6 and abs(start[1]) < 1e-6
+
+
+def test_terrain_grid_of_a_dem_scenario_is_the_dems():
+    """The page's relief comes from whatever terrain the scenario has: a DEM too."""
+    from api.routes.page import terrain_grid
+    from gcs_planner.scenario import load_scenario
+
+    scenario = load_scenario(ROOT / "scenarios" / "fort-worth-dem.json")
+    grid = terrain_grid(scenario, 9)
+    xx, yy = np.meshgrid(grid.x_km, grid.y_km)
+    np.testing.assert_allclose(grid.z_m, terrain_for(scenario).height(xx, yy), atol=0.01)
+    assert grid.z_max_m - grid.z_min_m > 5  # real relief, not a flat stand-in
