@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs_planner.turns import corner_tangents
-
 # Turns using up to this share of the tangent length their legs allow are free:
 # the margin left for the speed actually flown (<= vmax) and the export's rounding.
 FREE_RATIO = 0.9
@@ -32,10 +30,25 @@ EXCESS_WEIGHT = 10.0
 def turn_cost(dx_m: np.ndarray, dy_m: np.ndarray, ground_m: np.ndarray,
               radius_m: np.ndarray) -> np.ndarray:
     """k6 * J_turn of paths given by their legs dx_m, dy_m, ground_m (U, N, S) (m),
-    radius_m (U,) the tightest radius each UAV turns on: (U, N)."""
-    tan_half, half_leg = corner_tangents(dx_m, dy_m, ground_m)
-    q = tan_half * radius_m[:, None, None]
-    q /= np.maximum(half_leg, 1e-9)
+    radius_m (U,) the tightest radius each UAV turns on: (U, N).
+
+    q = R tan(theta/2) / (min(legs) / 2) with tan(theta/2) = |a x b| / (|a| |b| + a.b)
+    (gcs_planner.turns.corner_tangents), written out for the hot loop: the encoding's
+    legs all advance along the start->target line, so no corner is a reversal and the
+    denominator is > 0 (guarded for zero-length legs, whose cross product is 0).
+    """
+    ax, ay, bx, by = dx_m[..., :-1], dy_m[..., :-1], dx_m[..., 1:], dy_m[..., 1:]
+    la, lb = ground_m[..., :-1], ground_m[..., 1:]
+    q = ax * by
+    q -= ay * bx
+    np.abs(q, out=q)
+    q *= (2.0 * radius_m)[:, None, None]
+    denom = ax * bx
+    denom += ay * by
+    denom += la * lb
+    denom *= np.minimum(la, lb)
+    np.maximum(denom, 1e-300, out=denom)
+    q /= denom
     q -= FREE_RATIO
     np.maximum(q, 0.0, out=q)
     out = np.add.reduce(q, axis=-1)
