@@ -27,6 +27,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from mission_export.items import MissionItemInt
 from mission_export.upload.compare import ack_text, item_from_message
 from mission_export.upload.errors import MissionAckError, MissionTimeoutError
+from mission_export.upload.machine import drive
 
 if TYPE_CHECKING:
     from mission_export.upload.session import VehicleSession
@@ -58,22 +59,15 @@ class MissionDownload:
     def run(self) -> list[MissionItemInt]:
         self.progress_at = time.monotonic()
         self._send_list()
-        while self.state is not State.DONE:
-            msg = self.session._recv_until(self.wait_until, STAGE)
-            if msg is None:
-                if time.monotonic() >= self.wait_until:
-                    self.on_timeout()
-                continue
-            if not self.session._for_us(msg):
-                continue
-            kind = msg.get_type()
-            if kind == "MISSION_COUNT":
-                self.on_count(msg)
-            elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-                self.on_item(msg)
-            elif kind == "MISSION_ACK":
-                self.on_ack(msg)
+        drive(self.session, self, {"MISSION_COUNT": self.on_count,
+                                   "MISSION_ITEM_INT": self.on_item,
+                                   "MISSION_ITEM": self.on_item,
+                                   "MISSION_ACK": self.on_ack}, STAGE)
         return self.items
+
+    @property
+    def done(self) -> bool:
+        return self.state is State.DONE
 
     # -- sends ----------------------------------------------------------------
     def _send_list(self) -> None:

@@ -42,6 +42,7 @@ from mission_export.upload.errors import (
     MissionAckError,
     MissionTimeoutError,
 )
+from mission_export.upload.machine import drive
 
 if TYPE_CHECKING:
     from mission_export.upload.options import UploadOptions
@@ -107,19 +108,13 @@ class UploadTransfer:
         wait_until_booted(self.session)
         self.progress_at = time.monotonic()
         self._send_count()
-        handlers = {"MISSION_REQUEST_INT": self.on_request, "MISSION_REQUEST": self.on_request,
-                    "MISSION_ACK": self.on_ack}
-        while self.state is not State.DONE:
-            msg = self.session._recv_until(self.wait_until, STAGE)
-            if msg is None:
-                if time.monotonic() >= self.wait_until:
-                    self.on_timeout()
-                continue
-            if not self.session._for_us(msg):
-                continue
-            handler = handlers.get(msg.get_type())
-            if handler is not None:
-                handler(msg)
+        drive(self.session, self, {"MISSION_REQUEST_INT": self.on_request,
+                                   "MISSION_REQUEST": self.on_request,
+                                   "MISSION_ACK": self.on_ack}, STAGE)
+
+    @property
+    def done(self) -> bool:
+        return self.state is State.DONE
 
     # -- sends ----------------------------------------------------------------
     def _send_count(self) -> None:
