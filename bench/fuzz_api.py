@@ -102,15 +102,21 @@ def job_outcomes(database: Path) -> dict[str, int]:
 
 
 def server_tracebacks(log: Path) -> list[str]:
+    """Each unhandled error in the server's log: its first line (the request) and the
+    end of its traceback (the exception)."""
     text = log.read_text(encoding="utf-8", errors="replace")
-    return [block.strip()[:2000] for block in text.split("unhandled error")[1:]]
+    found = []
+    for block in text.split("unhandled error")[1:]:
+        lines = block.strip().splitlines()
+        found.append("\n".join(lines[:1] + ["..."] + lines[-12:]))
+    return found
 
 
 def fuzz(max_examples: int, seed: int, max_time_s: float | None = None,
-         workdir: Path | None = None) -> dict:
+         workdir: Path | None = None, phases: str = PHASES) -> dict:
     """Run the fuzzer once against a fresh server; the figures as a dict."""
     with tempfile.TemporaryDirectory(prefix="gcs-fuzz-") as tmp:
-        work = workdir or Path(tmp)
+        work = (workdir or Path(tmp)).resolve()
         work.mkdir(parents=True, exist_ok=True)
         port = free_port()
         url = f"http://127.0.0.1:{port}"
@@ -119,7 +125,7 @@ def fuzz(max_examples: int, seed: int, max_time_s: float | None = None,
             wait_healthy(url, proc)
             report = work / "report.json"
             command = [
-                schemathesis_cli(), "run", f"{url}/openapi.json", "--phases", PHASES,
+                schemathesis_cli(), "run", f"{url}/openapi.json", "--phases", phases,
                 "--checks", CHECKS, "--max-examples", str(max_examples), "--seed", str(seed),
                 "--header", f"Authorization: Bearer {TOKEN}", "--workers", "1",
                 "--request-timeout", "30", "--no-color",
@@ -146,7 +152,8 @@ def fuzz(max_examples: int, seed: int, max_time_s: float | None = None,
             "failing_operations": sorted({op for f in data["failures"]
                                           for op in f["operations"]}),
             "errors": data["errors"],
-            "phases": {name: p["status"] for name, p in data["phases"].items()},
+            "phases": {name: p["status"] for name, p in data["phases"].items()
+                       if name in phases.split(",")},
             "server_tracebacks": server_tracebacks(work / "server.log"),
             "server_alive_at_end": alive,
             "jobs": job_outcomes(work / "fuzz.sqlite3"),
@@ -170,9 +177,12 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-time", type=float, default=None,
                         help="time budget in s (fuzzing and stateful repeat until spent)")
+    parser.add_argument("--phases", default=PHASES, help=f"default {PHASES}")
+    parser.add_argument("--keep", type=Path, help="keep the server's log and database here")
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args()
-    figures = fuzz(args.max_examples, args.seed, args.max_time)
+    figures = fuzz(args.max_examples, args.seed, args.max_time, workdir=args.keep,
+                   phases=args.phases)
     tail = figures.pop("output_tail", None)
     print(json.dumps(figures, indent=2))
     if args.json:
