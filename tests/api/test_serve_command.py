@@ -32,7 +32,7 @@ def start(db, port: int, **env: str) -> subprocess.Popen:
 
 
 def wait_healthy(url: str, proc: subprocess.Popen) -> None:
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 60  # a start takes ~17 s on a machine loaded 10x
     while time.monotonic() < deadline:
         assert proc.poll() is None, proc.stderr.read()
         try:

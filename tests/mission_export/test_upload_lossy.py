@@ -160,7 +160,9 @@ def test_vehicle_rebooting_mid_upload_gets_the_whole_mission():
 
 def test_vehicle_coming_back_with_another_system_id_is_a_clear_timeout():
     items = sample_mission(21)
-    options = replace(OPTIONS, stall_timeout_s=4.0)
+    # the stall timeout must outlast the new vehicle's start (MAVSDK takes seconds on a
+    # loaded machine) for its heartbeat to be heard and named
+    options = replace(OPTIONS, stall_timeout_s=10.0, total_timeout_s=30.0)
     slow = Faults(delay_s=(0.04, 0.04))
     with ExitStack() as stack:
         vehicle = stack.enter_context(MavsdkVehicle(system_id=1))
