@@ -14,7 +14,10 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
+
+if TYPE_CHECKING:
+    from gcs_planner.result import PlanResult
 
 os.environ.setdefault("MPLBACKEND", "Agg")  # workers have no display
 
@@ -157,4 +160,28 @@ def run_plan_job(job: PlanJob, reporter: JobReporter) -> JobOutput | None:
                           progress=ThrottledProgress(reporter), plot=False)
     files = {name: (media_type(name), data) for name, data in output.files.items()}
     files[TRACKS_FILE] = (media_type(TRACKS_FILE), tracks_json(output.missions))
-    return JobOutput(result_json=output.result.model_dump_json(), files=files)
+    return JobOutput(result_json=result_json_checked(output.result), files=files)
+
+
+class NonFiniteResultError(ValueError):
+    """The planner's result has infinities or NaN where a number must be."""
+
+
+def result_json_checked(result: PlanResult) -> str:
+    """The result as stored, refused if it would not read back: JSON has no infinity
+    or NaN (pydantic writes null), so a cost of inf (no candidate with a finite cost:
+    every path infeasible) would be stored as a `done` job whose every read fails."""
+    from pydantic import ValidationError
+
+    from gcs_planner.result import PlanResult
+
+    text = result.model_dump_json()
+    try:
+        PlanResult.model_validate_json(text)
+    except ValidationError as exc:
+        where = sorted({".".join(str(p) for p in e["loc"]) for e in exc.errors()})
+        raise NonFiniteResultError(
+            f"the plan has non-finite values (cost {result.cost}; {', '.join(where[:4])}"
+            f"{', ...' if len(where) > 4 else ''}): no path with a finite cost was found"
+            " for this scenario") from None
+    return text

@@ -264,3 +264,19 @@ def test_hostile_input_lost_nothing(client, done_job):
     assert r.status_code == 200 and r.json()["status"] == "done"
     assert client.get(f"/plan/{done_job}/missions/uav1.waypoints").status_code == 200
     assert client.get("/healthz").status_code == 200
+
+
+# -- what the fuzzer found in a long run ---------------------------------------------------
+def test_a_result_with_an_infinite_cost_fails_the_job_instead_of_breaking_its_reads():
+    # A fuzzed scenario where no candidate had a finite cost was stored as done with
+    # the infinities written as null, and every GET /plan/{id} of it then answered 500.
+    from api.jobs import NonFiniteResultError, result_json_checked
+    from gcs_planner.result import PlanResult
+    from tests.api.fake_jobs import fake_plan_result
+
+    good = fake_plan_result(fake_scenario("fake-slow", 2))
+    assert PlanResult.model_validate_json(result_json_checked(good)) == good
+    bad = good.model_copy(update={"cost": float("inf"), "convergence": [float("inf")] * 3})
+    with pytest.raises(NonFiniteResultError, match=r"non-finite values \(cost inf;"
+                                                   r" convergence.0, .*, cost\): no path"):
+        result_json_checked(bad)
