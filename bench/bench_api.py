@@ -166,7 +166,8 @@ def bench_service(scenario: dict, workers: int, clients: int, plans: int,
             if server.poll() is not None or time.monotonic() > deadline:
                 raise SystemExit("the service did not start")
             time.sleep(0.1)
-        http = httpx.Client(base_url=base, timeout=30,
+        # Read timeout above the long poll: a parked GET answers after LONG_POLL_S.
+        http = httpx.Client(base_url=base, timeout=LONG_POLL_S + 30,
                             limits=httpx.Limits(max_connections=clients + 4))
         for _ in range(workers):  # warm up like the bare pool
             job = http.post("/plan", json=scenario).json()["id"]
