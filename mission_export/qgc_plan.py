@@ -37,7 +37,7 @@ from mission_export.items import (
     MissionItemInt,
     deg_to_e7,
 )
-from mission_export.waypoints import KNOWN_COMMANDS
+from mission_export.qgc_plan_schema import SimpleItem, validate_plan
 
 FIRMWARE_TYPES = {"ardupilot": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,  # 3
                   "px4": mavlink.MAV_AUTOPILOT_PX4}  # 12
@@ -174,105 +174,49 @@ def write_plan(
     Path(path).write_text(text, encoding="utf-8", newline="\n")
 
 
-def _get(obj: Any, key: str, kind: type | tuple[type, ...], where: str) -> Any:
-    if not isinstance(obj, dict):
-        raise PlanFormatError(f"{where or 'the file'}: expected a JSON object")
-    if key not in obj:
-        raise PlanFormatError(f"{where + '.' if where else ''}{key}: missing")
-    value = obj[key]
-    numeric = kind in (int, float) or (isinstance(kind, tuple) and float in kind)
-    if isinstance(value, bool) and numeric:
-        raise PlanFormatError(f"{where + '.' if where else ''}{key}: expected a number, "
-                              f"got {value!r}")
-    if not isinstance(value, kind):
-        raise PlanFormatError(f"{where + '.' if where else ''}{key}: expected "
-                              f"{getattr(kind, '__name__', kind)}, got {type(value).__name__}")
-    return value
-
-
-def _number(value: Any, where: str, *, allow_null: bool) -> float:
-    if value is None and allow_null:
-        return math.nan
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise PlanFormatError(f"{where}: expected a number, got {value!r}")
-    return float(value)
-
-
-def _simple_item(obj: Any, seq: int, where: str) -> MissionItemInt:
-    kind = _get(obj, "type", str, where)
-    if kind != "SimpleItem":
-        raise PlanFormatError(f"{where}.type: {kind!r} is not supported (only SimpleItem; "
-                              "survey and other ComplexItems are not)")
-    command = _get(obj, "command", int, where)
-    if command not in KNOWN_COMMANDS:
-        raise PlanFormatError(f"{where}.command: {command} is not a MAV_CMD")
-    frame = _get(obj, "frame", int, where)
-    if frame not in SUPPORTED_FRAMES:
-        raise PlanFormatError(f"{where}.frame: {frame} is not a mission frame")
-    auto = _get(obj, "autoContinue", bool, where)
-    params = _get(obj, "params", list, where)
-    if len(params) != 7:
-        raise PlanFormatError(f"{where}.params: expected 7 values (param1-4, lat, lon, alt), "
-                              f"got {len(params)}")
-    p = [_number(v, f"{where}.params[{k}]", allow_null=True) for k, v in enumerate(params)]
+def _simple_item(obj: SimpleItem, seq: int, where: str) -> MissionItemInt:
+    p = [math.nan if v is None else float(v) for v in obj.params]
     lat = 0.0 if math.isnan(p[4]) else p[4]
     lon = 0.0 if math.isnan(p[5]) else p[5]
     if not -90.0 <= lat <= 90.0 or not -180.0 <= lon <= 180.0:
         raise PlanFormatError(f"{where}.params: latitude {lat} / longitude {lon} out of range")
     z = 0.0 if math.isnan(p[6]) else p[6]
-    return MissionItemInt(seq=seq, frame=frame, command=command, autocontinue=int(auto),
+    return MissionItemInt(seq=seq, frame=obj.frame, command=obj.command,
+                          autocontinue=int(obj.autoContinue),
                           param1=p[0], param2=p[1], param3=p[2], param4=p[3],
                           x=deg_to_e7(lat), y=deg_to_e7(lon), z=z)
 
 
 def parse_plan(text: str) -> PlanDocument:
-    """Read `.plan` JSON text; refuse what QGroundControl would refuse, naming the path."""
+    """Read `.plan` JSON text; refuse what QGroundControl would refuse, naming the path
+    (the file's schema: `mission_export.qgc_plan_schema`)."""
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise PlanFormatError(f"not JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"
                               ) from None
-    if _get(data, "fileType", str, "") != "Plan":
-        raise PlanFormatError(f"fileType: must be 'Plan', got {data['fileType']!r}")
-    if _get(data, "version", int, "") != 1:
-        raise PlanFormatError(f"version: only version 1 is supported, got {data['version']}")
-    station = _get(data, "groundStation", str, "")
-    mission = _get(data, "mission", dict, "")
-    if _get(mission, "version", int, "mission") != 2:
-        raise PlanFormatError(f"mission.version: only 2 is supported, got {mission['version']}")
-    firmware = _get(mission, "firmwareType", int, "mission")
-    vehicle = _get(mission, "vehicleType", int, "mission")
-    cruise = _number(_get(mission, "cruiseSpeed", (int, float), "mission"),
-                     "mission.cruiseSpeed", allow_null=False)
-    hover = _number(_get(mission, "hoverSpeed", (int, float), "mission"),
-                    "mission.hoverSpeed", allow_null=False)
-    home = _get(mission, "plannedHomePosition", list, "mission")
-    if len(home) != 3:
-        raise PlanFormatError(f"mission.plannedHomePosition: expected [lat, lon, alt], "
-                              f"got {len(home)} values")
-    hl, hn, ha = (_number(v, f"mission.plannedHomePosition[{k}]", allow_null=False)
-                  for k, v in enumerate(home))
-    if not -90.0 <= hl <= 90.0 or not -180.0 <= hn <= 180.0:
-        raise PlanFormatError(f"mission.plannedHomePosition: lat {hl} / lon {hn} out of range")
-    raw = _get(mission, "items", list, "mission")
+    try:
+        plan = validate_plan(data)
+    except ValueError as exc:
+        raise PlanFormatError(str(exc)) from None
+    mission = plan.mission
+    hl, hn, ha = (float(v) for v in mission.plannedHomePosition)
     items = [MissionItemInt(seq=0, frame=FRAME_GLOBAL, command=CMD_NAV_WAYPOINT,
                             x=deg_to_e7(hl), y=deg_to_e7(hn), z=ha)]
-    for k, obj in enumerate(raw):
+    for k, obj in enumerate(mission.items):
         where = f"mission.items[{k}]"
-        item = _simple_item(obj, k + 1, where)
-        jump = _get(obj, "doJumpId", int, where)
-        if jump != k + 1:
-            raise PlanFormatError(f"{where}.doJumpId: is {jump}, expected {k + 1}")
-        items.append(item)
-    for key in ("geoFence", "rallyPoints"):
-        _get(data, key, dict, "")
+        if obj.doJumpId != k + 1:
+            raise PlanFormatError(f"{where}.doJumpId: is {obj.doJumpId}, expected {k + 1}")
+        items.append(_simple_item(obj, k + 1, where))
     try:
         fence = fence_from_section(data["geoFence"])
     except FenceFormatError as exc:
         raise PlanFormatError(str(exc)) from None
-    return PlanDocument(items=items, firmware_type=firmware, vehicle_type=vehicle,
-                        cruise_speed_mps=cruise, hover_speed_mps=hover, ground_station=station,
-                        fence=fence)
+    return PlanDocument(items=items, firmware_type=mission.firmwareType,
+                        vehicle_type=mission.vehicleType,
+                        cruise_speed_mps=float(mission.cruiseSpeed),
+                        hover_speed_mps=float(mission.hoverSpeed),
+                        ground_station=plan.groundStation, fence=fence)
 
 
 def read_plan(path: str | Path) -> PlanDocument:
