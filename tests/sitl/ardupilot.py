@@ -24,6 +24,7 @@ timestamped messages around the event (GLOBAL_POSITION_INT at `position_hz`).
 from __future__ import annotations
 
 import contextlib
+import json
 import socket
 import threading
 import time
@@ -42,6 +43,7 @@ from tests.sitl.harness import (
     SitlError,
     SitlProcess,
     claim_slot,
+    run_plan,
     run_upload,
     sitl_dir,
 )
@@ -64,6 +66,10 @@ BASE_PARAMS: dict[str, dict[str, float]] = {
 }
 for _p in BASE_PARAMS.values():
     _p.update({f"SR{k}_{g}": 0 for k in range(3) for g in _STREAM_GROUPS})
+
+
+# set at the takeoff start instead of at boot (ArduPilotSitl)
+FLIGHT_ONLY_PARAMS = ("SIM_WIND_SPD",)
 
 
 def ports_of(n: int) -> list[tuple[int, int]]:
@@ -119,7 +125,12 @@ class ArduPilotSitl(SitlProcess):
         self.vehicle = vehicle
         self.home = home
         self.speedup = speedup
-        self.params = {**BASE_PARAMS[vehicle], **(params or {})}
+        merged = {**BASE_PARAMS[vehicle], **(params or {})}
+        # SITL's models have no ground friction against the wind: a plane standing on the
+        # runway in a 5 m/s wind drifts downwind at 4.4 m/s (measured) until it arms, so
+        # the wind speed is set only when the takeoff starts (`flight_params`)
+        self.flight_params = {k: merged.pop(k) for k in FLIGHT_ONLY_PARAMS if k in merged}
+        self.params = merged
         n = slot.number
 
         def argv(workdir: Path) -> list[str]:
@@ -216,9 +227,11 @@ class _Pilot:
         """The commands that start the takeoff; t = 0 is the ack of the last one."""
         if self.sitl.vehicle == "plane":  # arm, then AUTO: the takeoff starts at AUTO
             self._arm(30.0)
+            self._flight_params()
             self._set_mode_auto()
         else:  # AUTO first; AUTO_OPTIONS 3: arming in AUTO takes off at once
             self._set_mode_auto()
+            self._flight_params()
             self._arm(30.0)
 
     def _set_mode_auto(self) -> None:
@@ -238,6 +251,10 @@ class _Pilot:
                 return
             link.pump(1.0)
         raise self._fail("arm", f"refused (MAV_RESULT {result}) for {wall_s:.0f} s")
+
+    def _flight_params(self) -> None:
+        for name, value in self.sitl.flight_params.items():
+            self.link.set_param(name, value)
 
     def fly(self, sim_timeout_s: float, wall_deadline: float) -> None:
         link = self.link
@@ -343,5 +360,48 @@ def fleet_for_missions(vehicle: str, mission_dir: Path, uav_ids: list[str],
 def arrival_spread_s(flights: Mapping[str, Flight]) -> float:
     arrivals = [f.arrival_s for f in flights.values()]
     return max(arrivals) - min(arrivals)
+
+
+def wind_params(scenario: Mapping) -> dict[str, float]:
+    """SITL parameters for the scenario's wind: the same constant wind at every height
+    (SIM_WIND_T 1, "no limit"; the default scales it down below SIM_WIND_T_ALT), no
+    turbulence. {} in calm air."""
+    w = scenario.get("wind")
+    if not w or not w["speed_mps"]:
+        return {}
+    return {"SIM_WIND_SPD": float(w["speed_mps"]), "SIM_WIND_DIR": float(w["from_deg"]),
+            "SIM_WIND_T": 1.0, "SIM_WIND_TURB": 0.0}
+
+
+@dataclass
+class FleetFlight:
+    """A planned scenario flown: plan.json, each vehicle's flight, T* and the spread."""
+
+    plan: dict
+    flights: dict[str, Flight]
+    t_star_s: float
+    spread_s: float
+
+    def offsets_s(self) -> dict[str, float]:
+        """Each arrival minus the planned T* (simulated s)."""
+        return {u: f.arrival_s - self.t_star_s for u, f in self.flights.items()}
+
+
+def fly_scenario(scenario: Mapping, out: Path, *, speedup: float = 40.0,
+                 wall_timeout_s: float = 240.0) -> FleetFlight:
+    """Plan `scenario` with `gcs-planner plan` into `out`, fly every UAV on its own SITL
+    instance (its vehicle type, the scenario's wind as SIM_WIND_*), measure."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "scenario.json"
+    path.write_text(json.dumps(scenario))
+    plan = run_plan(path, out / "plan")
+    vehicle = "copter" if scenario.get("mission", {}).get("vehicle_type") == "multirotor" \
+        else "plane"
+    ids = [u["id"] for u in scenario["fleet"]]
+    with fleet_for_missions(vehicle, out / "plan", ids, speedup=speedup,
+                            params=wind_params(scenario)) as sitls:
+        flights = fly_fleet(out / "plan", sitls, wall_timeout_s=wall_timeout_s)
+    return FleetFlight(plan, flights, float(plan["missions"]["arrival_time_s"]),
+                       arrival_spread_s(flights))
 
 

@@ -21,6 +21,7 @@ import contextlib
 import ctypes
 import errno
 import fcntl
+import json
 import math
 import os
 import signal
@@ -450,6 +451,20 @@ class UploadRun:
     returncode: int
     stdout: str
     stderr: str
+
+
+def run_plan(scenario: Path, out: Path, *extra: str, timeout_s: float = 180.0) -> dict:
+    """`gcs-planner plan SCENARIO --out OUT --no-plot` (the real command); its plan.json.
+    Raises SitlError with the command's output when it does not exit 0."""
+    try:
+        done = subprocess.run([*gcs_planner_command(), "plan", str(scenario), "--out",
+                               str(out), "--no-plot", *extra], capture_output=True, text=True,
+                              timeout=timeout_s, cwd=ROOT, stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired as exc:
+        raise SitlError(f"gcs-planner plan did not finish within {timeout_s:.0f} s") from exc
+    if done.returncode != 0:
+        raise SitlError(f"gcs-planner plan exited {done.returncode}:\n{done.stdout}{done.stderr}")
+    return json.loads((out / "plan.json").read_text())
 
 
 def run_upload(mission_dir: Path, connections: dict[str, str], *, timeout_s: float = 90.0,
