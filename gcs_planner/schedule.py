@@ -31,6 +31,7 @@ import numpy as np
 from gcs_planner.result import FlightTrack
 from gcs_planner.timing import FlightTimes, arrival_window, flight_times, speed_for_arrival
 from gcs_planner.vehicles import VehicleProfile
+from gcs_planner.wind import Wind
 
 # Holds are whole seconds: ArduPilot stores NAV_LOITER_TIME's time as an integer.
 HOLD_STEP_S = 1.0
@@ -68,12 +69,14 @@ class Route:
 
 
 def route_times(route: Route, speed_mps: float, profile: VehicleProfile,
-                origin_alt_amsl_m: float) -> FlightTimes:
-    """When the vehicle flying `route` at the commanded `speed_mps` is at each vertex."""
+                origin_alt_amsl_m: float, wind: Wind | None = None) -> FlightTimes:
+    """When the vehicle flying `route` at the commanded `speed_mps` (in `wind`, None:
+    calm) is at each vertex."""
     return flight_times(route.points_km, cruise_start_index=route.cruise_start_index,
                         takeoff_alt_m=route.takeoff_alt_m, speed_mps=speed_mps,
                         profile=profile, origin_alt_amsl_m=origin_alt_amsl_m,
-                        acceptance_radius_m=route.acceptance_radius_m, hold_s=route.hold_s)
+                        acceptance_radius_m=route.acceptance_radius_m, hold_s=route.hold_s,
+                        wind=wind)
 
 
 @dataclass(frozen=True)
@@ -150,7 +153,8 @@ def schedule_fleet(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, t
                    origin_alt_amsl_m: float, *,
                    max_hold_s: Mapping[str, float] | None = None,
                    hold_step_s: float = HOLD_STEP_S,
-                   radius_from_speed: bool = False) -> FleetSchedule:
+                   radius_from_speed: bool = False,
+                   wind: Wind | None = None) -> FleetSchedule:
     """The fleet's schedule (module docstring's rule).
 
     routes: uav id -> its route (fleet order); speed_ranges_mps: uav id -> the
@@ -164,13 +168,13 @@ def schedule_fleet(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, t
     UAV's acceptance radius becomes the distance it flies in `profile.acceptance_time_s`
     at its own final ground speed (whole metres, 1..MAX_ACCEPTANCE_RADIUS_M), so the
     fleet reaches the radius and passes the target points in step; the radius depends
-    on the speed and the speed on T*: two passes.
+    on the speed and the speed on T*: two passes. wind: a constant wind (None: calm).
     """
     caps = {uid: math.inf if max_hold_s is None else float(max_hold_s.get(uid, math.inf))
             for uid in routes}
     radii = {uid: r.acceptance_radius_m for uid, r in routes.items()}
     schedule = _schedule(routes, speed_ranges_mps, profile, origin_alt_amsl_m, radii, caps,
-                         hold_step_s)
+                         hold_step_s, wind)
     timed = {u.uav_id: _profile(profile, u.uav_id).acceptance_time_s for u in schedule.uavs}
     if radius_from_speed and any(t is not None for t in timed.values()):
         radii = {u.uav_id: radii[u.uav_id] if timed[u.uav_id] is None
@@ -178,7 +182,7 @@ def schedule_fleet(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, t
                                     1.0, MAX_ACCEPTANCE_RADIUS_M))
                  for u in schedule.uavs}
         schedule = _schedule(routes, speed_ranges_mps, profile, origin_alt_amsl_m, radii, caps,
-                             hold_step_s)
+                             hold_step_s, wind)
     return schedule
 
 
@@ -190,7 +194,7 @@ def _profile(profile: VehicleProfile | Mapping[str, VehicleProfile],
 def _schedule(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, tuple[float, float]],
               profiles: VehicleProfile | Mapping[str, VehicleProfile], alt0: float,
               radii: Mapping[str, float], caps: Mapping[str, float],
-              step_s: float) -> FleetSchedule:
+              step_s: float, wind: Wind | None = None) -> FleetSchedule:
     windows: dict[str, tuple[float, float]] = {}
     ratios: dict[str, float] = {}
     for uid, r in routes.items():
@@ -198,7 +202,7 @@ def _schedule(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, tuple[
         windows[uid], ratios[uid] = arrival_window(
             r.points_km, speed_ranges_mps[uid], cruise_start_index=r.cruise_start_index,
             takeoff_alt_m=r.takeoff_alt_m, profile=profile, origin_alt_amsl_m=alt0,
-            acceptance_radius_m=radii[uid], hold_s=r.hold_s)
+            acceptance_radius_m=radii[uid], hold_s=r.hold_s, wind=wind)
     lo = np.array([w[0] for w in windows.values()])
     hi = np.array([w[1] for w in windows.values()])
     t_star, common = common_arrival_time(lo, hi)
@@ -227,18 +231,18 @@ def _schedule(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, tuple[
         speed = speed_for_arrival(
             r.points_km, target, cruise_start_index=c, takeoff_alt_m=r.takeoff_alt_m,
             profile=profile, origin_alt_amsl_m=alt0, acceptance_radius_m=radii[uid],
-            hold_s=hold)
+            hold_s=hold, wind=wind)
         # within the scenario's range as a mean ground speed (solving for T* in floating
         # point may land an ulp outside it)
         vmin, vmax = speed_ranges_mps[uid]
         speed = min(max(speed, vmin / ratios[uid]), vmax / ratios[uid])
-        seg = r.points_km[-2:]
-        final_ground = speed * float(profile.tas_ratio_at(alt0 + 0.5 * (seg[0, 2] + seg[1, 2])))
         route = with_hold(replace(r, acceptance_radius_m=radii[uid]), hold_s)
+        times = route_times(route, speed, profile, alt0, wind)
         uavs.append(UAVSchedule(
             uav_id=uid, speed_mps=speed, ratio=ratios[uid], time_window_s=windows[uid],
-            hold_s=hold_s, acceptance_radius_m=radii[uid], final_ground_speed_mps=final_ground,
-            route=route, times=route_times(route, speed, profile, alt0)))
+            hold_s=hold_s, acceptance_radius_m=radii[uid],
+            final_ground_speed_mps=float(times.ground_speed_mps[-1]), route=route,
+            times=times))
     return FleetSchedule(t_star=t_star, common_window_s=common, uavs=tuple(uavs), gap=gap)
 
 

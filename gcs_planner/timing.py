@@ -4,27 +4,34 @@
 `arrival_window` are its exact inverse and its range over a speed interval, derived from
 the same terms so the three cannot drift apart.
 
-Measured on ArduPlane SITL (docs/calibration.md), three planes with speeds set naively to L / T*
-arrived 8-9 s apart; with the terms below the same flight arrived 0.9 s apart:
-1. Takeoff runs at full throttle whatever the commanded speed: the climb to the takeoff
-   altitude takes the profile's measured time (`VehicleProfile.takeoff`), not
-   distance / speed. Multirotors climb vertically at `climb_rate_mps`.
-2. DO_CHANGE_SPEED holds equivalent airspeed; the ground speed on a segment is the true
-   airspeed, `speed_mps * profile.tas_ratio_at(segment mean altitude AMSL)` (no wind).
+Physics where it is known, measurement where it is not (constants in
+`gcs_planner.vehicles`, their data and method in docs/calibration.md):
+1. Takeoff (measured): a plane climbs at full throttle whatever the commanded speed, so
+   the climb to the takeoff altitude takes the profile's measured time over its measured
+   ground distance (`VehicleProfile.takeoff`); a multirotor climbs vertically,
+   `takeoff_delay_s + alt / climb_rate_mps`.
+2. Cruise (physics): a plane's command is an equivalent airspeed; its true airspeed on
+   a segment is `command * profile.tas_ratio_at(segment mean altitude AMSL)` (the ISA
+   density ratio, `gcs_planner.atmosphere`), and the ground speed along the segment
+   follows from the wind triangle (`gcs_planner.wind`). A multirotor's command is its
+   ground speed, wind or not.
 3. The target counts as reached at its acceptance radius: the arrival is
    `acceptance_radius_m / ground speed` before the time at the target point.
-4. Multirotors accelerate to and decelerate from the cruise speed at
-   `acceleration_mps2`: each costs `v / (2 a)` against flying at constant speed.
+4. Speed changes (measured): a plane leaves the climb at `climb_out_speed_mps` and
+   settles on the command with time constant `speed_settle_s`, gaining (or losing)
+   `speed_settle_s * (climb_out - command)` of air distance; a multirotor accelerates
+   from the hover and stops at the target, `start_stop_s + v / acceleration_mps2` in all.
 5. Holds (NAV_LOITER_TIME) add their time on the (zero-length) segment that stands for
    them.
-6. Corners: a vehicle with a bank limit turns each corner of its cruise on the arc of
-   radius R = (v r)^2 / (g tan(bank)) tangent to both legs (v r its true airspeed
+6. Corners (physics): a vehicle with a bank limit turns each corner of its cruise on the
+   arc of radius R = (v r)^2 / (g tan(bank)) tangent to both legs (v r its true airspeed
    there, gcs_planner.turns), not through the vertex: the arc is shorter than the two
    tangents by R (2 tan(theta/2) - theta), i.e. it arrives earlier by
    v r (2 tan(theta/2) - theta) / (g tan(bank)) per corner, half of it on each leg
-   (the vertex time is the arc's middle). Linear in v, so the inverse stays closed-form.
-Left out (the residual, `profile.residual_s`): wind, the controller's speed overshoot
-after takeoff.
+   (the vertex time is the arc's middle). Linear in v, so the calm-air inverse stays
+   closed-form. (In wind the saving is taken at the true airspeed, not the ground speed.)
+Left out (the residual, `profile.residual_s`): the climb's small change with altitude
+AMSL and with wind during the ground roll, gusts, wind varying with height.
 """
 
 from __future__ import annotations
@@ -36,7 +43,10 @@ import numpy as np
 
 from gcs_planner.turns import GRAVITY_MPS2, MIN_LEG_M, corner_tangents
 from gcs_planner.vehicles import VehicleProfile
+from gcs_planner.wind import Wind, WindError, ground_speed, wind_components
 
+# speed_for_arrival with wind solves arrival(v) = T by bisection to this relative width
+_SOLVE_REL_TOL = 1e-13
 # A corner's cut never takes a leg's time below this share of it (only a turn the
 # verification refuses as too tight could come close).
 MIN_LEG_TIME_SHARE = 0.1
@@ -51,28 +61,6 @@ class FlightTimes:
     times_s: np.ndarray
     arrival_s: float
     ground_speed_mps: np.ndarray
-
-
-@dataclass(frozen=True)
-class _Terms:
-    """arrival(v) = fixed_s + distance_m / v + v * accel_s_per_mps (v = commanded speed);
-    accel_s_per_mps is term 4 less term 6 (the corners, corner_s_per_mps)."""
-
-    fixed_s: float
-    distance_m: float
-    accel_s_per_mps: float
-    corner_s_per_mps: float
-    cruise_length_m: float
-    equivalent_length_m: float  # sum of segment length / tas ratio over the cruise
-
-
-def _segments(points_km: np.ndarray, origin_alt_amsl_m: float,
-              profile: VehicleProfile) -> tuple[np.ndarray, np.ndarray]:
-    pts = np.asarray(points_km, dtype=np.float64)
-    d = np.diff(pts, axis=0)
-    length_m = np.sqrt((d[:, 0] * 1000.0) ** 2 + (d[:, 1] * 1000.0) ** 2 + d[:, 2] ** 2)
-    mid_alt = origin_alt_amsl_m + 0.5 * (pts[1:, 2] + pts[:-1, 2])
-    return length_m, profile.tas_ratio_at(mid_alt)
 
 
 def _corners(pts: np.ndarray, ratio: np.ndarray, cruise_start_index: int,
@@ -99,27 +87,145 @@ def _corners(pts: np.ndarray, ratio: np.ndarray, cruise_start_index: int,
     return legs[:-1], legs[1:], coef
 
 
-def _terms(length_m: np.ndarray, ratio: np.ndarray, cruise_start_index: int,
-           takeoff_alt_m: float, profile: VehicleProfile, acceptance_radius_m: float,
-           hold_s: np.ndarray, corner_s_per_mps: float = 0.0) -> _Terms:
-    c = cruise_start_index
-    takeoff_s = profile.takeoff(takeoff_alt_m)[0] if c > 0 else 0.0  # c = 0: no takeoff phase
-    cruise_len = length_m[c:]
-    moving = cruise_len > 0.0
-    if not np.any(moving):
-        raise ValueError("the route has no cruise segment after the takeoff")
-    last = np.flatnonzero(moving)[-1]
-    radius = min(acceptance_radius_m, float(cruise_len[last]))
-    equivalent = float(np.sum(cruise_len / ratio[c:]))
-    accel = profile.acceleration_mps2
-    return _Terms(
-        fixed_s=takeoff_s + float(np.sum(hold_s)),
-        distance_m=equivalent - radius / float(ratio[c:][last]),
-        accel_s_per_mps=(0.0 if accel is None else 1.0 / accel) - corner_s_per_mps,
-        corner_s_per_mps=corner_s_per_mps,
-        cruise_length_m=float(np.sum(cruise_len)),
-        equivalent_length_m=equivalent,
-    )
+class _Route:
+    """The speed-independent part of the model for one route."""
+
+    def __init__(self, points_km: np.ndarray, cruise_start_index: int, takeoff_alt_m: float,
+                 profile: VehicleProfile, origin_alt_amsl_m: float,
+                 acceptance_radius_m: float, hold_s: np.ndarray | None,
+                 wind: Wind | None) -> None:
+        pts = np.asarray(points_km, dtype=np.float64)
+        m = pts.shape[0]
+        c = cruise_start_index
+        if not 0 <= c < m - 1:
+            raise ValueError(f"cruise_start_index {c} must lie in [0, {m - 2}] for {m} vertices "
+                             "(0: no takeoff phase, the route is cruised from its first vertex)")
+        d = np.diff(pts, axis=0)
+        self.en_m = d[:, :2] * 1000.0
+        self.length_m = np.sqrt(self.en_m[:, 0] ** 2 + self.en_m[:, 1] ** 2 + d[:, 2] ** 2)
+        self.ratio = np.asarray(profile.tas_ratio_at(
+            origin_alt_amsl_m + 0.5 * (pts[1:, 2] + pts[:-1, 2])), dtype=np.float64)
+        self.hold = np.zeros(m - 1) if hold_s is None else np.asarray(hold_s, dtype=np.float64)
+        self.c = c
+        self.profile = profile
+        moving = np.flatnonzero(self.length_m[c:] > 0.0) + c
+        if moving.size == 0:
+            raise ValueError("the route has no cruise segment after the takeoff")
+        self.moving = moving
+        self.first, self.last = int(moving[0]), int(moving[-1])
+        self.radius_m = min(acceptance_radius_m, float(self.length_m[self.last]))
+        # c = 0: no takeoff phase (the paper's sec. 3.3 model)
+        self.takeoff_s = profile.takeoff(takeoff_alt_m)[0] if c > 0 else 0.0
+        # a plane flies through the air mass: the wind changes its ground speed
+        self.windy = (wind is not None and wind.speed_mps > 0.0
+                      and profile.speed_type == "airspeed")
+        if self.windy:
+            along, cross = wind_components(wind, self.en_m)
+            # the wind acts on the horizontal motion; a climbing segment's length is
+            # scaled by the ratio of its horizontal to its 3-D length
+            self.along, self.cross = along, cross
+        else:
+            self.along = self.cross = np.zeros(m - 1)
+        self.horizontal = np.hypot(self.en_m[:, 0], self.en_m[:, 1])
+        # term 6, banked turns: the legs around each corner and its saving per m/s
+        self.arc_before, self.arc_after, self.arc_coef = _corners(pts, self.ratio, c, profile)
+        # term 4, multirotor corners: the heading change at each vertex between moving
+        # cruise segments, charged to the segment after it
+        self.corner_rad = np.zeros(m - 1)
+        if profile.corner_s_per_rad_mps > 0.0:
+            flying = moving[self.horizontal[moving] > 0.0]
+            for a, b in zip(flying[:-1], flying[1:], strict=True):
+                u, w = self.en_m[a], self.en_m[b]
+                cos = float(np.dot(u, w) / (self.horizontal[a] * self.horizontal[b]))
+                self.corner_rad[b] = math.acos(min(1.0, max(-1.0, cos)))
+
+    def ground(self, v: float) -> np.ndarray:
+        """Ground speed along each segment (3-D, along the segment) at command v."""
+        tas = v * self.ratio
+        if not self.windy:
+            return tas
+        seg = self.c + np.arange(self.length_m.size - self.c)
+        g = np.zeros_like(tas)
+        cos_climb = np.divide(self.horizontal, self.length_m, out=np.ones_like(tas),
+                              where=self.length_m > 0.0)
+        # horizontal true airspeed, wind triangle, back to speed along the 3-D segment
+        try:
+            gh = ground_speed(tas[seg] * cos_climb[seg], self.along[seg], self.cross[seg])
+        except WindError as exc:
+            raise ValueError(f"at command {v:.2f} m/s: {exc}") from None
+        g[seg] = gh / cos_climb[seg]
+        return g
+
+    def settle_s(self, v: float, g_first: float) -> float:
+        """Term 4, plane: time saved by the faster climb-out (air distance gained over
+        the ground speed it is flown at); multirotor: start and stop."""
+        p = self.profile
+        if p.acceleration_mps2 is not None:
+            return p.start_stop_s + v / p.acceleration_mps2
+        if p.speed_settle_s == 0.0:
+            return 0.0
+        gained_air_m = (p.speed_settle_s * (p.climb_out_speed_mps - v)
+                        * float(self.ratio[self.first]))
+        return -gained_air_m / g_first
+
+    def dt(self, v: float) -> tuple[np.ndarray, np.ndarray]:
+        """(per-segment durations, per-segment ground speeds) at command v."""
+        m1 = self.length_m.size
+        c = self.c
+        dt = np.zeros(m1)
+        climb = self.length_m[:c]
+        total = float(np.sum(climb))
+        if c > 0:
+            dt[:c] = self.takeoff_s * (climb / total if total > 0 else np.full(c, 1.0 / c))
+        g = np.zeros(m1)
+        g[c:] = self.ground(v)[c:]
+        cruise = np.zeros(m1 - c)
+        nz = self.length_m[c:] > 0.0
+        cruise[nz] = self.length_m[c:][nz] / g[c:][nz]
+        dt[c:] = cruise
+        if self.arc_coef.size:  # 6. corners on their arcs: half the saving on each leg
+            cut = np.zeros(m1)
+            np.add.at(cut, self.arc_before, 0.5 * v * self.arc_coef)
+            np.add.at(cut, self.arc_after, 0.5 * v * self.arc_coef)
+            dt -= np.minimum(cut, (1.0 - MIN_LEG_TIME_SHARE) * dt)
+        extra = self.settle_s(v, float(g[self.first]))
+        if self.profile.acceleration_mps2 is not None:  # start and stop, half each
+            dt[self.first] += 0.5 * extra
+            dt[self.last] += 0.5 * extra
+        else:
+            dt[self.first] += extra
+        dt += self.corner_loss_per_rad(v) * self.corner_rad
+        dt += self.hold
+        g[self.hold > 0.0] = 0.0
+        return dt, g
+
+    def corner_loss_per_rad(self, v: float) -> float:
+        p = self.profile
+        return p.corner_s_per_rad_mps * max(v - p.corner_free_speed_mps, 0.0)
+
+    def arrival(self, v: float) -> float:
+        dt, g = self.dt(v)
+        return float(np.sum(dt) - self.radius_m / g[self.last])
+
+    def closed_form(self, corners: bool = True) -> tuple[float, float, float] | None:
+        """(A, B, C) with arrival(v) = A + B / v + C v, when the model has that form
+        (no wind on a plane; multirotor corners counted as for v above their free
+        speed, or not at all); None otherwise."""
+        if self.windy:
+            return None
+        p = self.profile
+        c = self.c
+        cruise = self.length_m[c:]
+        equivalent = float(np.sum(cruise / self.ratio[c:]))
+        a = self.takeoff_s + float(np.sum(self.hold))
+        b = equivalent - self.radius_m / float(self.ratio[self.last])
+        arcs = float(np.sum(self.arc_coef))
+        if p.acceleration_mps2 is not None:
+            k = p.corner_s_per_rad_mps * float(np.sum(self.corner_rad)) if corners else 0.0
+            return (a + p.start_stop_s - k * p.corner_free_speed_mps, b,
+                    1.0 / p.acceleration_mps2 + k - arcs)
+        # -T_s (v_c - v) / v = T_s - T_s v_c / v
+        return a + p.speed_settle_s, b - p.speed_settle_s * p.climb_out_speed_mps, -arcs
 
 
 def flight_times(
@@ -132,6 +238,7 @@ def flight_times(
     origin_alt_amsl_m: float,
     acceptance_radius_m: float,
     hold_s: np.ndarray | None = None,
+    wind: Wind | None = None,
 ) -> FlightTimes:
     """The timing model (module docstring, terms 1-5).
 
@@ -139,69 +246,44 @@ def flight_times(
         takeoff climb up to `cruise_start_index` (0: none, as in the paper's sec. 3.3
         model), the target last.
     takeoff_alt_m: NAV_TAKEOFF altitude above home; speed_mps: the DO_CHANGE_SPEED value
-        (airspeed or ground speed, per `profile.speed_type`).
+        (equivalent airspeed or ground speed, per `profile.speed_type`).
     hold_s: (M-1,) seconds held on each segment (NAV_LOITER_TIME), or None.
+    wind: a constant wind (None: calm).
     """
-    pts = np.asarray(points_km, dtype=np.float64)
-    m = pts.shape[0]
-    c = cruise_start_index
-    if not 0 <= c < m - 1:
-        raise ValueError(f"cruise_start_index {c} must lie in [0, {m - 2}] for {m} vertices "
-                         "(0: no takeoff phase, the route is cruised from its first vertex)")
     if not speed_mps > 0.0:
         raise ValueError(f"speed_mps must be > 0, got {speed_mps}")
-    hold = np.zeros(m - 1) if hold_s is None else np.asarray(hold_s, dtype=np.float64)
-    length_m, ratio = _segments(pts, origin_alt_amsl_m, profile)
-    before, after, coef = _corners(pts, ratio, c, profile)
-    terms = _terms(length_m, ratio, c, takeoff_alt_m, profile, acceptance_radius_m, hold,
-                   float(coef.sum()))
-
-    dt = np.zeros(m - 1)
-    # 1. takeoff: the measured time, spread over the climb segments by length
-    takeoff_s = terms.fixed_s - float(np.sum(hold))
-    climb = length_m[:c]
-    total_climb = float(np.sum(climb))
-    if c > 0:
-        dt[:c] = takeoff_s * (climb / total_climb if total_climb > 0 else np.full(c, 1.0 / c))
-    # 2. cruise at the true ground speed per segment
-    ground = np.zeros(m - 1)
-    ground[c:] = speed_mps * ratio[c:]
-    dt[c:] = length_m[c:] / ground[c:]
-    # 6. corners flown on their arcs: half of each one's saving on each of its legs
-    if coef.size:
-        cut = np.zeros(m - 1)
-        np.add.at(cut, before, 0.5 * speed_mps * coef)
-        np.add.at(cut, after, 0.5 * speed_mps * coef)
-        dt -= np.minimum(cut, (1.0 - MIN_LEG_TIME_SHARE) * dt)
-    # 4. acceleration after the takeoff and deceleration before the target
-    moving = np.flatnonzero(length_m[c:] > 0.0) + c
-    half_accel = 0.5 * speed_mps * (terms.accel_s_per_mps + terms.corner_s_per_mps)
-    dt[moving[0]] += half_accel
-    dt[moving[-1]] += half_accel
-    # 5. holds
-    dt += hold
-    ground[hold > 0.0] = 0.0
+    r = _Route(points_km, cruise_start_index, takeoff_alt_m, profile, origin_alt_amsl_m,
+               acceptance_radius_m, hold_s, wind)
+    dt, g = r.dt(speed_mps)
     times = np.concatenate([[0.0], np.cumsum(dt)])
-    # 3. reached at the acceptance radius
-    last = moving[-1]
-    radius = min(acceptance_radius_m, float(length_m[last]))
-    arrival = float(times[-1] - radius / ground[last])
-    return FlightTimes(times_s=times, arrival_s=arrival, ground_speed_mps=ground)
+    arrival = float(times[-1] - r.radius_m / g[r.last])
+    return FlightTimes(times_s=times, arrival_s=arrival, ground_speed_mps=g)
 
 
-def _route_terms(points_km: np.ndarray, cruise_start_index: int, takeoff_alt_m: float,
-                 profile: VehicleProfile, origin_alt_amsl_m: float,
-                 acceptance_radius_m: float, hold_s: np.ndarray | None) -> _Terms:
-    pts = np.asarray(points_km, dtype=np.float64)
-    hold = np.zeros(pts.shape[0] - 1) if hold_s is None else np.asarray(hold_s, dtype=float)
-    length_m, ratio = _segments(pts, origin_alt_amsl_m, profile)
-    coef = _corners(pts, ratio, cruise_start_index, profile)[2]
-    return _terms(length_m, ratio, cruise_start_index, takeoff_alt_m, profile,
-                  acceptance_radius_m, hold, float(coef.sum()))
+def _min_windy_speed(r: _Route) -> float:
+    """The lowest command at which every cruise segment can be flown in the wind."""
+    c = r.c
+    cos_climb = np.divide(r.horizontal[c:], r.length_m[c:], out=np.ones(r.length_m.size - c),
+                          where=r.length_m[c:] > 0.0)
+    tas_h = r.ratio[c:] * cos_climb  # horizontal true airspeed per unit command
+    # need tas_h v > |cross| and sqrt((tas_h v)^2 - cross^2) + along > 0
+    need = np.maximum(np.abs(r.cross[c:]), np.hypot(r.cross[c:], np.minimum(r.along[c:], 0.0)))
+    return float(np.max(need / tas_h)) * (1.0 + 1e-9)
 
 
-def _arrival(terms: _Terms, speed_mps: float) -> float:
-    return terms.fixed_s + terms.distance_m / speed_mps + speed_mps * terms.accel_s_per_mps
+def _solve_closed_form(form: tuple[float, float, float], arrival_s: float) -> float:
+    a, b, c = form
+    budget = arrival_s - a
+    if budget <= 0.0:
+        raise ValueError(f"no speed reaches the target by {arrival_s:.1f} s (the takeoff, "
+                         f"holds and speed changes take {a:.1f} s)")
+    disc = budget * budget - 4.0 * c * b
+    if disc < 0.0:
+        raise ValueError(f"no speed reaches the target by {arrival_s:.1f} s (acceleration, "
+                         f"corners: {c:.3g} s per m/s)")
+    # (budget - sqrt(disc)) / (2 c) written without the cancellation (c may be ~0 or < 0:
+    # a plane's corners make arrival(v) = A + B / v - |c| v, decreasing everywhere)
+    return 2.0 * b / (budget + math.sqrt(disc))
 
 
 def speed_for_arrival(
@@ -214,27 +296,45 @@ def speed_for_arrival(
     origin_alt_amsl_m: float,
     acceptance_radius_m: float,
     hold_s: np.ndarray | None = None,
+    wind: Wind | None = None,
 ) -> float:
     """The commanded speed with which `flight_times(...).arrival_s == arrival_s`.
 
-    arrival(v) = fixed + D / v + v A, A = 1 / a - (the corners' saving per m/s) (terms of
-    `flight_times`); for A > 0 the slower root is the one on the branch where a higher
-    speed arrives earlier; for A < 0 arrival(v) decreases everywhere and the same
-    formula gives its one positive root. Raises ValueError when no speed reaches the
-    target by `arrival_s`.
+    Calm air: arrival(v) = A + B / v + C v (terms of `flight_times`), solved in closed
+    form; the slower root is the one on the branch where a higher speed arrives earlier.
+    A plane in wind: arrival(v) falls with v; solved by bisection. Raises ValueError when
+    no speed reaches the target by `arrival_s`.
     """
-    t = _route_terms(points_km, cruise_start_index, takeoff_alt_m, profile,
-                     origin_alt_amsl_m, acceptance_radius_m, hold_s)
-    budget = arrival_s - t.fixed_s
-    if budget <= 0.0:
+    r = _Route(points_km, cruise_start_index, takeoff_alt_m, profile, origin_alt_amsl_m,
+               acceptance_radius_m, hold_s, wind)
+    form = r.closed_form()
+    fixed = r.takeoff_s + float(np.sum(r.hold))
+    if arrival_s - fixed <= 0.0:
         raise ValueError(f"arrival at {arrival_s:.1f} s is before the takeoff and holds end "
-                         f"({t.fixed_s:.1f} s)")
-    disc = budget * budget - 4.0 * t.accel_s_per_mps * t.distance_m
-    if disc < 0.0:
-        raise ValueError(f"no speed reaches the target by {arrival_s:.1f} s (acceleration "
-                         f"{1.0 / t.accel_s_per_mps} m/s^2)")
-    # (budget - sqrt(disc)) / (2 A) written without the cancellation (A may be ~0 or < 0)
-    return 2.0 * t.distance_m / (budget + math.sqrt(disc))
+                         f"({fixed:.1f} s)")
+    if form is not None:
+        v = _solve_closed_form(form, arrival_s)
+        if v < profile.corner_free_speed_mps and np.any(r.corner_rad > 0.0):
+            v = _solve_closed_form(r.closed_form(corners=False), arrival_s)
+        return v
+    lo = _min_windy_speed(r)
+    hi = max(2.0 * lo, 1.0)
+    for _ in range(60):  # arrival(v) falls with v: find a speed that is early enough
+        if r.arrival(hi) <= arrival_s:
+            break
+        hi *= 2.0
+    else:
+        raise ValueError(f"no speed reaches the target by {arrival_s:.1f} s in this wind")
+    if r.arrival(lo) < arrival_s:
+        raise ValueError(f"arrival at {arrival_s:.1f} s needs a command below "
+                         f"{lo:.2f} m/s, at which the wind stops the vehicle on a segment")
+    while hi - lo > _SOLVE_REL_TOL * hi:
+        mid = 0.5 * (lo + hi)
+        if r.arrival(mid) > arrival_s:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 def arrival_window(
@@ -247,13 +347,15 @@ def arrival_window(
     origin_alt_amsl_m: float,
     acceptance_radius_m: float,
     hold_s: np.ndarray | None = None,
+    wind: Wind | None = None,
 ) -> tuple[tuple[float, float], float]:
-    """The arrival window `[earliest, latest]` for a mean cruise ground speed within
-    `ground_speed_range_mps` (the scenario's speed range, sec. 3.3's `[L/vmax, L/vmin]` with
-    the timing model), and the ratio ground speed / commanded speed averaged over the
-    cruise (to turn a wanted ground speed into the command)."""
-    t = _route_terms(points_km, cruise_start_index, takeoff_alt_m, profile,
-                     origin_alt_amsl_m, acceptance_radius_m, hold_s)
-    ratio = t.cruise_length_m / t.equivalent_length_m
+    """The arrival window `[earliest, latest]` for a mean cruise true airspeed (a plane)
+    or ground speed (a multirotor) within `ground_speed_range_mps` (the scenario's speed
+    range, sec. 3.3's `[L/vmax, L/vmin]` with the timing model), and the ratio of that speed
+    to the command averaged over the cruise (to turn a wanted speed into the command)."""
+    r = _Route(points_km, cruise_start_index, takeoff_alt_m, profile, origin_alt_amsl_m,
+               acceptance_radius_m, hold_s, wind)
+    cruise = r.length_m[r.c:]
+    ratio = float(np.sum(cruise) / np.sum(cruise / r.ratio[r.c:]))
     vmin, vmax = ground_speed_range_mps
-    return (_arrival(t, vmax / ratio), _arrival(t, vmin / ratio)), ratio
+    return (r.arrival(vmax / ratio), r.arrival(vmin / ratio)), ratio

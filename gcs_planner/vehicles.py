@@ -1,14 +1,15 @@
 """Vehicle profiles: what the timing model and the mission builder need to know of a type.
 
-The fixed-wing figures are measured on ArduPlane SITL (4.8-dev, default airframe, no
-wind; docs/calibration.md): a NAV_TAKEOFF runs at full throttle whatever the commanded speed, and
-DO_CHANGE_SPEED's airspeed is held as equivalent airspeed (EAS), so the ground speed is
-the true airspeed, 1.07 x the command at ~700 m AMSL, growing ~0.2 % per 50 m.
-The multirotor figures are ArduCopter's defaults (WPNAV_SPEED_UP 2.5 m/s, WPNAV_ACCEL
-2.5 m/s^2, WPNAV_RADIUS 2 m), not measured: its residual uncertainty is set wider.
+The default profiles are ArduPlane and ArduCopter SITL (4.8-dev, default airframes),
+measured with bench/calibrate_ardupilot.py (data, method and residuals in
+docs/calibration.md): a plane's NAV_TAKEOFF runs at full throttle whatever the commanded
+speed; DO_CHANGE_SPEED holds an equivalent airspeed, and the true airspeed follows the ISA
+density ratio (on these binaries squared: their simulated pitot converts twice); a
+copter's takeoff, start, stop and corners are measured.
 
 A profile is a value: a user with another airframe builds another profile (e.g. from a
-SITL or flight log of their own takeoff) and passes it to `build_missions`.
+SITL or flight log of their own, with the calibration script) and passes it to
+`build_missions`.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
+
+from gcs_planner.atmosphere import eas_to_tas
 
 # What the speed command holds: the (equivalent) airspeed, as a plane does, or the
 # ground speed, as a multirotor does (mission_export.items maps it to DO_CHANGE_SPEED's
@@ -57,9 +60,23 @@ class VehicleProfile:
         the distance it flies in this time at its own final ground speed, so the fleet
         reaches the radius and passes the target point in step (None: fixed radius).
     loiter_radius_m: NAV_LOITER_TIME / NAV_LOITER_UNLIM radius (param3); 0 = default.
-    tas_ratio_at_m, tas_ratio, tas_ratio_per_m: ground (true air) speed / commanded
-        equivalent airspeed = tas_ratio * (1 + tas_ratio_per_m * (alt_amsl - tas_ratio_at_m));
-        1.0 and 0.0 for ground-speed control.
+    tas_exponent, airspeed_scale: true airspeed / commanded speed =
+        airspeed_scale * (ISA TAS/EAS at the altitude) ** tas_exponent (`tas_ratio_at`).
+        Physics for an aircraft whose pitot measures EAS: exponent 1, scale 1. Exponent 0
+        and scale 1 for ground-speed control (multirotor).
+    climb_out_speed_mps, speed_settle_s: a plane leaves its full-throttle climb at this
+        speed (in command units: equivalent airspeed) and settles on the command with
+        this time constant (0: no term).
+    takeoff_delay_s: a vertical takeoff's time before the climb at `climb_rate_mps`
+        counts (spool-up, the "takeoff complete" check).
+    start_stop_s: a multirotor's start from the hover and stop at the target cost this
+        plus v / acceleration_mps2 against flying at constant speed.
+    corner_s_per_rad_mps, corner_free_speed_mps: a multirotor slows down at each corner,
+        losing corner_s_per_rad_mps * theta * (v - corner_free_speed_mps) seconds (theta the
+        heading change in radians, nothing below that speed).
+    top_speed_mps: the fastest it really flies (through the air), below what it accepts as
+        a command (`speed_limits_mps`); None: the command limit. The export plans no
+        window beyond it.
     residual_s: arrival-time uncertainty left after this model (measured spread of a
         modelled SITL flight for fixed wing; an estimate for multirotor).
     bank_limit_deg: the bank of its tightest turn (ArduPlane ROLL_LIMIT_DEG), giving
@@ -80,10 +97,16 @@ class VehicleProfile:
     acceptance_radius_m: float
     acceptance_time_s: float | None
     loiter_radius_m: float
-    tas_ratio_at_m: float
-    tas_ratio: float
-    tas_ratio_per_m: float
+    tas_exponent: float
+    airspeed_scale: float
     residual_s: float
+    climb_out_speed_mps: float = 0.0
+    speed_settle_s: float = 0.0
+    takeoff_delay_s: float = 0.0
+    start_stop_s: float = 0.0
+    corner_s_per_rad_mps: float = 0.0
+    corner_free_speed_mps: float = 0.0
+    top_speed_mps: float | None = None
     bank_limit_deg: float | None = None
     autopilot: Literal["ardupilot", "px4"] = "ardupilot"
 
@@ -101,14 +124,17 @@ class VehicleProfile:
         return first.alt_m / first.distance_m
 
     def tas_ratio_at(self, alt_amsl_m: np.ndarray | float) -> np.ndarray:
-        """Ground speed over commanded speed at the given altitudes AMSL (any shape)."""
+        """True airspeed (calm air: ground speed) over the commanded speed at the given
+        altitudes AMSL (any shape)."""
         alt = np.asarray(alt_amsl_m, dtype=np.float64)
-        return self.tas_ratio * (1.0 + self.tas_ratio_per_m * (alt - self.tas_ratio_at_m))
+        if self.tas_exponent == 0.0:
+            return np.full(alt.shape, self.airspeed_scale)
+        return self.airspeed_scale * eas_to_tas(alt) ** self.tas_exponent
 
     def takeoff(self, alt_m: float) -> tuple[float, float]:
         """(time_s, ground distance_m) of a takeoff to `alt_m` above home."""
         if not self.takeoff_table:
-            return alt_m / self.climb_rate_mps, 0.0
+            return self.takeoff_delay_s + alt_m / self.climb_rate_mps, 0.0
         alts = np.array([s.alt_m for s in self.takeoff_table])
         times = np.array([s.time_s for s in self.takeoff_table])
         dists = np.array([s.distance_m for s in self.takeoff_table])
@@ -119,15 +145,18 @@ class VehicleProfile:
                 float(dists[-1] + k * (dists[-1] - dists[-2])))
 
 
-# ArduPlane SITL, no wind (docs/calibration.md): takeoff at full throttle to 50 / 100 / 150 m.
+# ArduPlane / ArduCopter SITL (4.8-dev, default airframes), measured with
+# bench/calibrate_ardupilot.py: data, method and residuals in docs/calibration.md.
 FIXED_WING = VehicleProfile(
     vehicle_type="fixed_wing",
     speed_type="airspeed",
     takeoff_pitch_deg=15.0,  # ArduPlane's usual minimum takeoff pitch (QGC's default too)
+    # full-throttle climb to 50 / 100 / 150 m above home at 584 m AMSL: time from AUTO to
+    # the end of the climb, ground distance from the launch point
     takeoff_table=(
-        TakeoffSample(alt_m=50.0, time_s=15.7, distance_m=346.0),
-        TakeoffSample(alt_m=100.0, time_s=20.0, distance_m=464.0),
-        TakeoffSample(alt_m=150.0, time_s=24.8, distance_m=603.0),
+        TakeoffSample(alt_m=50.0, time_s=8.88, distance_m=168.0),
+        TakeoffSample(alt_m=100.0, time_s=13.72, distance_m=301.0),
+        TakeoffSample(alt_m=150.0, time_s=18.73, distance_m=440.0),
     ),
     # below 50 m the table has no sample (the launch phase dominates); above 150 m it is
     # extrapolated, so stay near the measured range
@@ -138,11 +167,13 @@ FIXED_WING = VehicleProfile(
     acceptance_radius_m=50.0,
     acceptance_time_s=1.0,  # ~50 m at the paper's 40-60 m/s, ArduPlane's usual radius
     loiter_radius_m=80.0,
-    # ground speed 1.07 x command at ~700 m AMSL, +0.2 % per 50 m (measured: docs/calibration.md)
-    tas_ratio_at_m=700.0,
-    tas_ratio=1.07,
-    tas_ratio_per_m=0.002 / 50.0,
-    residual_s=1.0,  # the modelled SITL flight arrived 0.9 s apart
+    # SITL's simulated pitot reads TAS / (TAS/EAS)^2 (docs/calibration.md): measured
+    # exponent 2, where a real aircraft's is 1 (physics)
+    tas_exponent=2.0,
+    airspeed_scale=0.9987,
+    residual_s=1.1,  # the largest |measured - model| of the calibration flights
+    climb_out_speed_mps=26.48,  # equivalent airspeed at the end of the climb
+    speed_settle_s=6.99,
     bank_limit_deg=45.0,  # ArduPlane's ROLL_LIMIT_DEG default
 )
 
@@ -152,16 +183,22 @@ MULTIROTOR = VehicleProfile(
     takeoff_pitch_deg=None,
     takeoff_table=(),
     takeoff_alt_range_m=(10.0, 300.0),
-    climb_rate_mps=2.5,  # ArduCopter WPNAV_SPEED_UP default
-    acceleration_mps2=2.5,  # ArduCopter WPNAV_ACCEL default
-    speed_limits_mps=(0.5, 20.0),  # ArduCopter WPNAV_SPEED range is 0.2-20 m/s
-    acceptance_radius_m=2.0,  # ArduCopter WPNAV_RADIUS default
+    climb_rate_mps=2.5,  # ArduCopter WP_SPD_UP default, as measured
+    acceleration_mps2=2.158,
+    speed_limits_mps=(0.5, 20.0),  # ArduCopter WP_SPD range is 0.2-20 m/s
+    # the SITL quad's top speed (30 deg lean against its drag) is 10.2 m/s: a faster
+    # DO_CHANGE_SPEED is accepted but not flown
+    top_speed_mps=10.0,
+    acceptance_radius_m=2.0,  # ArduCopter WP_RADIUS_M default
     acceptance_time_s=None,
     loiter_radius_m=0.0,
-    tas_ratio_at_m=0.0,
-    tas_ratio=1.0,
-    tas_ratio_per_m=0.0,
-    residual_s=3.0,  # not measured: ArduCopter defaults, spool-up and jerk limits ignored
+    tas_exponent=0.0,
+    airspeed_scale=1.0,
+    residual_s=0.7,  # the largest |measured - model| of the calibration flights
+    takeoff_delay_s=5.65,
+    start_stop_s=3.27,
+    corner_s_per_rad_mps=0.2605,
+    corner_free_speed_mps=3.55,
 )
 
 # The paper's model (sec. 3.3): a point mass flying its path at constant ground speed from
@@ -180,9 +217,8 @@ POINT_MASS = VehicleProfile(
     acceptance_radius_m=0.0,
     acceptance_time_s=None,
     loiter_radius_m=0.0,
-    tas_ratio_at_m=0.0,
-    tas_ratio=1.0,
-    tas_ratio_per_m=0.0,
+    tas_exponent=0.0,
+    airspeed_scale=1.0,
     residual_s=0.0,
 )
 
@@ -209,9 +245,8 @@ PX4_MULTIROTOR = VehicleProfile(
     acceptance_radius_m=2.0,  # NAV_ACC_RAD
     acceptance_time_s=None,
     loiter_radius_m=0.0,
-    tas_ratio_at_m=0.0,
-    tas_ratio=1.0,
-    tas_ratio_per_m=0.0,
+    tas_exponent=0.0,
+    airspeed_scale=1.0,
     # not modelled: mid-leg ground speed 0.94-0.99 of the command, 3-4 s a 90 deg
     # corner, descents slower than the 3-D leg at the commanded speed; and the same
     # mission flown again arrived up to 3.5 s apart: three planned PX4 quads flown three
@@ -241,9 +276,8 @@ PX4_FIXED_WING = VehicleProfile(
     acceptance_radius_m=10.0,  # NAV_ACC_RAD
     acceptance_time_s=None,
     loiter_radius_m=80.0,  # NAV_LOITER_RAD
-    tas_ratio_at_m=0.0,
-    tas_ratio=1.0,
-    tas_ratio_per_m=0.0,
+    tas_exponent=0.0,
+    airspeed_scale=1.0,
     residual_s=3.0,
     bank_limit_deg=50.0,  # PX4 FW_R_LIM default
     autopilot="px4",

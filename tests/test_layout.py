@@ -16,7 +16,8 @@ FORBIDDEN = {
 MISSION_EXPORT_MAY_USE = {"gcs_planner", "gcs_planner.scenario", "gcs_planner.result",
                           "gcs_planner.terrain", "gcs_planner.vehicles", "gcs_planner.timing",
                           "gcs_planner.schedule", "gcs_planner.units",
-                          "gcs_planner.validity.takeoff_climb", "gcs_planner.airspace"}
+                          "gcs_planner.validity.takeoff_climb", "gcs_planner.airspace",
+                          "gcs_planner.wind"}
 # Third-party packages the core may import (docs/architecture.md: numpy, pydantic) ...
 CORE_THIRD_PARTY = {"numpy", "pydantic"}
 # ... and, in gcs_planner/geo only (the local frame on WGS84 and DEM files), pyproj

@@ -39,9 +39,9 @@ def gap_scenario():
     doc["bounds"] = {"x_km": [0, 10], "y_km": [0, 10], "z_m": [0, 500]}
     doc["mission"] = {"vehicle_type": "multirotor"}
     doc["fleet"] = [
-        {"id": "far", "start": [1, 1, 0], "target": [8, 6, 60], "speed_mps": [14, 15],
+        {"id": "far", "start": [1, 1, 0], "target": [8, 6, 60], "speed_mps": [8, 9],
          "safe_height_m": 30},
-        {"id": "near", "start": [1, 5, 0], "target": [2, 6, 60], "speed_mps": [14, 15],
+        {"id": "near", "start": [1, 5, 0], "target": [2, 6, 60], "speed_mps": [8, 9],
          "safe_height_m": 30},
     ]
     return parse_scenario(doc)

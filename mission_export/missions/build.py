@@ -16,6 +16,7 @@ from gcs_planner.result import Point3
 from gcs_planner.scenario import UAV, Scenario
 from gcs_planner.terrain import terrain_for
 from gcs_planner.vehicles import VehicleProfile, profile_for, with_bank_limit
+from gcs_planner.wind import Wind, wind_components, wind_of
 from mission_export.geodesy import geodetic_to_local, local_to_geodetic
 from mission_export.items import (
     ALTITUDE_FRAMES,
@@ -66,6 +67,7 @@ class BuildContext:
         # the scenario's bank limit, if it sets one, is what the turns are flown at
         self.profile = with_bank_limit(profile or profile_for(scenario.mission.vehicle_type),
                                        scenario.limits.max_bank_deg)
+        self.wind = wind_of(scenario)
         radius = scenario.mission.acceptance_radius_m
         if radius is not None and self.profile.vehicle_type == "fixed_wing":
             if radius > MAX_ACCEPTANCE_RADIUS_M:
@@ -102,6 +104,18 @@ def check_path(uav: UAV, path: Sequence[Point3] | np.ndarray) -> np.ndarray:
     return pts
 
 
+def climb_distance_m(p: VehicleProfile, alt_m: float, bearing_en: np.ndarray,
+                     wind: Wind | None) -> float:
+    """Ground covered by a takeoff to `alt_m` along `bearing_en` (unit east/north): the
+    measured calm-air distance, plus the wind's drift along it over the climb time for a
+    plane (it climbs through the air mass; a multirotor holds its position)."""
+    time_s, dist_m = p.takeoff(alt_m)
+    if wind is None or dist_m == 0.0:
+        return dist_m
+    along, _ = wind_components(wind, np.asarray(bearing_en, dtype=np.float64)[None, :])
+    return max(dist_m + float(along[0]) * time_s, 0.0)
+
+
 def _takeoff(ctx: BuildContext, uav: UAV, home: np.ndarray, first: np.ndarray
              ) -> tuple[float, np.ndarray]:
     """Takeoff altitude above home and the end-of-climb point (local)."""
@@ -116,9 +130,9 @@ def _takeoff(ctx: BuildContext, uav: UAV, home: np.ndarray, first: np.ndarray
         safe = max(uav.safe_height_m, ctx.scenario.limits.min_clearance_m)
         want = safe + TAKEOFF_MARGIN_M + float(ctx.ground(end[0], end[1])) - home[2]
         alt = float(np.clip(want, lo, hi))
-        _, dist_m = p.takeoff(alt)
+        dist_m = climb_distance_m(p, alt, bearing, ctx.wind)
         end = np.array([*(home[:2] + bearing * dist_m / 1000.0), home[2] + alt])
-    _, dist_m = p.takeoff(alt)
+    dist_m = climb_distance_m(p, alt, bearing, ctx.wind)
     if dist_m > TAKEOFF_MAX_FRACTION * d1_m:
         raise MissionBuildError(
             f"{uav.id}: the first waypoint is {d1_m:.0f} m from the start; a "

@@ -16,6 +16,7 @@ from gcs_planner.scenario import Scenario
 from gcs_planner.schedule import route_times
 from gcs_planner.timing import FlightTimes
 from gcs_planner.vehicles import VehicleProfile, profile_for, uav_profile, with_bank_limit
+from gcs_planner.wind import wind_of
 from mission_export.geodesy import geodetic_to_local
 from mission_export.items import (
     CMD_DO_CHANGE_SPEED,
@@ -31,7 +32,7 @@ from mission_export.items import (
     MissionItemInt,
     plain_frame,
 )
-from mission_export.missions.build import BuildContext
+from mission_export.missions.build import BuildContext, climb_distance_m
 from mission_export.missions.model import (
     MissionBuildError,
     Route,
@@ -145,7 +146,10 @@ def _takeoff_position(ctx: BuildContext, home: np.ndarray, xy: np.ndarray,
         return float(home[0]), float(home[1])
     d = xy[2] - home[:2]
     n = float(np.hypot(*d))
-    return tuple(home[:2] + d / n * dist_m / 1000.0) if n > 0 else (home[0], home[1])
+    if n == 0.0:
+        return float(home[0]), float(home[1])
+    dist_m = climb_distance_m(ctx.profile, alt_m, d / n, ctx.wind)
+    return tuple(home[:2] + d / n * dist_m / 1000.0)
 
 
 def _terrain_following(ctx: BuildContext, pts: np.ndarray, hold: np.ndarray,
@@ -182,7 +186,8 @@ def times_from_route(route: Route, scenario: Scenario, speed_mps: float | None =
     speed = speed_mps if speed_mps is not None else route.speed_mps
     if speed is None or not speed > 0.0:
         raise MissionBuildError("the mission has no DO_CHANGE_SPEED with a speed > 0")
-    return route_times(route, speed, prof, scenario.origin.alt_amsl_m)  # the one schedule
+    return route_times(route, speed, prof, scenario.origin.alt_amsl_m,  # the one schedule
+                       wind=wind_of(scenario))
 
 
 def track_from_items(scenario: Scenario, uav_id: str, items: Sequence[MissionItemInt],

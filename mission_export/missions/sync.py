@@ -7,10 +7,13 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from gcs_planner.result import PlanResult, Point3
 from gcs_planner.scenario import UAV, Scenario
 from gcs_planner.schedule import FleetSchedule, schedule_fleet
 from gcs_planner.vehicles import VehicleProfile, uav_profile
+from gcs_planner.wind import Wind, air_speed_for_ground, wind_components, wind_of
 from mission_export.items import (
     MissionItemInt,
 )
@@ -124,12 +127,30 @@ def schedule_missions(draft: MissionDraft) -> FleetSchedule:
     ground speed, so every UAV passes its target point the same time after the
     "reached" event."""
     scenario = draft.scenario
+    profiles = draft.profiles
     return schedule_fleet(
-        draft.routes, {u.id: u.speed_mps for u in scenario.fleet}, draft.profiles,
-        scenario.origin.alt_amsl_m,
+        draft.routes, {u.id: flyable_speed_range(u, profiles[u.id]) for u in scenario.fleet},
+        profiles, scenario.origin.alt_amsl_m,
         max_hold_s=dict(zip((u.id for u in scenario.fleet), scenario.hold_limits_s(),
                             strict=True)) if scenario.mission.window_gap == "loiter" else None,
-        radius_from_speed=scenario.mission.acceptance_radius_m is None)
+        radius_from_speed=scenario.mission.acceptance_radius_m is None,
+        wind=wind_of(scenario))
+
+
+def flyable_speed_range(uav: UAV, p: VehicleProfile) -> tuple[float, float]:
+    """The UAV's speed range, capped at the top speed (`top_speed_mps`) of a
+    ground-speed-controlled profile (the SITL quad flies no faster than 10.2 m/s whatever
+    it is told: a faster window would promise arrivals it cannot make). A range wholly
+    above it is refused."""
+    vmin, vmax = uav.speed_mps
+    top = p.top_speed_mps
+    if p.speed_type != "ground_speed" or top is None or vmax <= top:
+        return vmin, vmax
+    if vmin > top:
+        raise MissionBuildError(
+            f"{uav.id}: the scenario's speeds {[vmin, vmax]} m/s are all above the "
+            f"{p.vehicle_type}'s top speed {top:g} m/s")
+    return vmin, top
 
 
 def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSet:
@@ -144,6 +165,7 @@ def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSe
             raise WindowGapError(schedule.gap + "; set mission.window_gap to \"loiter\" to "
                                  "hold the early UAVs after takeoff")
         notes.append(schedule.gap + "; the early UAVs hold (NAV_LOITER_TIME) after takeoff")
+    wind = wind_of(scenario)
     for d in draft.uavs:
         s, p = schedule.uav(d.uav.id), d.profile
         vlo, vhi = p.speed_limits_mps
@@ -152,6 +174,12 @@ def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSe
                 f"{s.uav_id}: the synchronised command {s.speed_mps:.2f} m/s is outside the "
                 f"{p.vehicle_type} limits [{vlo}, {vhi}] m/s ({p.autopilot} profile; scenario "
                 f"speeds {list(d.uav.speed_mps)} m/s ground speed, ratio {s.ratio:.4f})")
+        if flyable_speed_range(d.uav, p)[1] < d.uav.speed_mps[1]:
+            notes.append(f"{d.uav.id}: speeds above the {p.vehicle_type}'s top speed "
+                         f"{p.top_speed_mps:g} m/s are not used (scenario vmax "
+                         f"{d.uav.speed_mps[1]:g} m/s)")
+        if wind is not None and p.speed_type == "ground_speed":
+            _check_air_speed(d.uav.id, d.route, s.speed_mps, wind, p)
 
     missions = []
     for d in draft.uavs:
@@ -179,6 +207,25 @@ def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSe
         common_window_s=schedule.common_window_s,
         vehicle_type=draft.profile.vehicle_type, altitude_frame=scenario.mission.altitude_frame,
         notes=notes)
+
+
+def _check_air_speed(uid: str, route: Route, speed_mps: float, wind: Wind,
+                     p: VehicleProfile) -> None:
+    """A multirotor holds its ground speed in wind: the air speed that takes, on its
+    fastest segment, must be one it can fly (the profile's top speed; the scenario's
+    speeds are ground speeds)."""
+    c = route.cruise_start_index
+    en = np.diff(route.points_km[c:, :2], axis=0)
+    en = en[np.hypot(en[:, 0], en[:, 1]) > 0.0]
+    along, cross = wind_components(wind, en)
+    air = air_speed_for_ground(speed_mps, along, cross)
+    limit = p.top_speed_mps or p.speed_limits_mps[1]
+    k = int(np.argmax(air))
+    if air[k] > limit + 1e-9:
+        raise MissionBuildError(
+            f"{uid}: holding {speed_mps:.2f} m/s over the ground into the wind "
+            f"({wind.speed_mps:g} m/s from {wind.from_deg:g} deg) takes {air[k]:.2f} m/s "
+            f"through the air on cruise segment {k + 1}, above the {limit:g} m/s it can fly")
 
 
 def build_missions(scenario: Scenario,

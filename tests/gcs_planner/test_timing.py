@@ -1,76 +1,143 @@
-"""The timing model: measured takeoff table, EAS->TAS, acceptance radius, its inverse."""
+"""The timing model: measured takeoff, ISA EAS->TAS, wind, speed changes, corners, its inverse."""
 
 import math
 
 import numpy as np
 import pytest
 
+from gcs_planner.atmosphere import eas_to_tas
 from gcs_planner.timing import arrival_window, flight_times, speed_for_arrival
 from gcs_planner.vehicles import FIXED_WING, MULTIROTOR, profile_for
+from gcs_planner.wind import Wind
 
 ROUTE = np.array([[0, 0, 0], [0.346, 0, 50], [5, 0, 50], [5, 5, 150], [10, 5, 150.0]])
+CALM = dict(origin_alt_amsl_m=650.0, acceptance_radius_m=50.0)
 
 
-def test_takeoff_table_reproduces_sitl_measurements():
-    assert FIXED_WING.takeoff(50) == pytest.approx((15.7, 346.0))
-    assert FIXED_WING.takeoff(100) == pytest.approx((20.0, 464.0))
-    assert FIXED_WING.takeoff(150) == pytest.approx((24.8, 603.0))
-    assert FIXED_WING.takeoff(75) == pytest.approx((17.85, 405.0))
-    # extrapolated beyond 150 m with the last slope
-    assert FIXED_WING.takeoff(200) == pytest.approx((29.6, 742.0))
-    assert MULTIROTOR.takeoff(50) == pytest.approx((20.0, 0.0))
+def test_takeoff_table_is_interpolated_and_extrapolated():
+    t = FIXED_WING.takeoff_table
+    assert FIXED_WING.takeoff(t[0].alt_m) == pytest.approx((t[0].time_s, t[0].distance_m))
+    mid = 0.5 * (t[0].alt_m + t[1].alt_m)
+    assert FIXED_WING.takeoff(mid) == pytest.approx(
+        (0.5 * (t[0].time_s + t[1].time_s), 0.5 * (t[0].distance_m + t[1].distance_m)))
+    beyond = t[-1].alt_m + (t[-1].alt_m - t[-2].alt_m)
+    assert FIXED_WING.takeoff(beyond)[0] == pytest.approx(2 * t[-1].time_s - t[-2].time_s)
+    # vertical: the spool-up delay plus the climb
+    assert MULTIROTOR.takeoff(50) == pytest.approx(
+        (MULTIROTOR.takeoff_delay_s + 50 / MULTIROTOR.climb_rate_mps, 0.0))
 
 
-def test_tas_ratio_measured_fit():
-    assert float(FIXED_WING.tas_ratio_at(700.0)) == pytest.approx(1.07)
-    assert float(FIXED_WING.tas_ratio_at(750.0)) == pytest.approx(1.07 * 1.002)
+def test_tas_ratio_is_the_isa_density_ratio_to_the_profiles_exponent():
+    k, c = FIXED_WING.tas_exponent, FIXED_WING.airspeed_scale
+    for alt in (0.0, 700.0, 2500.0):
+        assert float(FIXED_WING.tas_ratio_at(alt)) == pytest.approx(c * eas_to_tas(alt) ** k)
     assert float(MULTIROTOR.tas_ratio_at(3000.0)) == 1.0
 
 
+def _no_settle(bank_limit_deg=None):
+    """FIXED_WING without the climb-out settling term (and, by default, without term 6:
+    its corners flown through the vertices)."""
+    from dataclasses import replace
+    return replace(FIXED_WING, speed_settle_s=0.0, bank_limit_deg=bank_limit_deg)
+
+
 def test_flight_times_terms():
+    p = _no_settle()
     ft = flight_times(ROUTE, cruise_start_index=1, takeoff_alt_m=50.0, speed_mps=20.0,
-                      profile=FIXED_WING, origin_alt_amsl_m=650.0, acceptance_radius_m=50.0)
-    assert ft.times_s[0] == 0.0 and ft.times_s[1] == pytest.approx(15.7)
-    # segment 1: 4654 m at 700 m AMSL: ground speed 1.07 x the command
-    g = 20.0 * 1.07
-    climb = 20.0 * 1.07 * (1 + 0.002 / 50 * (750 - 700))  # segment 2 climbs 50 -> 150 m
-    assert ft.ground_speed_mps[2] == pytest.approx(climb)
+                      profile=p, **CALM)
+    assert ft.times_s[0] == 0.0 and ft.times_s[1] == pytest.approx(p.takeoff(50.0)[0])
+    g = 20.0 * float(p.tas_ratio_at(700.0))  # segment 1: 4654 m at 700 m AMSL
     assert ft.ground_speed_mps[1] == pytest.approx(g)
-    # the right-angle corner at vertex 2 is flown on its arc, R = (v r)^2 / (g tan 45):
-    # 2R - R pi / 2 shorter, half of it on segment 1
-    r = 0.5 * (1.07 + climb / 20.0)
-    saved_s = 20.0 * r * (2.0 - math.pi / 2) / 9.80665
-    assert ft.times_s[2] - ft.times_s[1] == pytest.approx(4654.0 / g - 0.5 * saved_s)
+    assert ft.ground_speed_mps[2] == pytest.approx(20.0 * float(p.tas_ratio_at(750.0)))
+    assert ft.times_s[2] - ft.times_s[1] == pytest.approx(4654.0 / g)
     assert np.all(np.diff(ft.times_s) > 0)
-    g_last = 20.0 * 1.07 * (1 + 0.002 / 50 * (800 - 700))
+    g_last = 20.0 * float(p.tas_ratio_at(800.0))
     assert ft.times_s[-1] - ft.arrival_s == pytest.approx(50.0 / g_last)
 
 
+def test_climb_out_settling_gains_time_below_the_climb_out_speed():
+    kw = dict(cruise_start_index=1, takeoff_alt_m=50.0, **CALM)
+    for v in (14.0, 20.0, 30.0):
+        with_term = flight_times(ROUTE, speed_mps=v, profile=FIXED_WING, **kw).arrival_s
+        without = flight_times(ROUTE, speed_mps=v, profile=_no_settle(FIXED_WING.bank_limit_deg),
+                               **kw).arrival_s
+        p = FIXED_WING
+        assert with_term - without == pytest.approx(
+            -p.speed_settle_s * (p.climb_out_speed_mps - v) / v)
+
+
 @pytest.mark.parametrize("profile", [FIXED_WING, MULTIROTOR])
-def test_speed_for_arrival_inverts_flight_times(profile):
+@pytest.mark.parametrize("wind", [None, Wind(5.0, 270.0), Wind(8.0, 30.0)])
+def test_speed_for_arrival_inverts_flight_times(profile, wind):
     kw = dict(cruise_start_index=1, takeoff_alt_m=50.0, profile=profile,
               origin_alt_amsl_m=100.0, acceptance_radius_m=30.0,
-              hold_s=np.array([0, 0, 12.0, 0]))
+              hold_s=np.array([0, 0, 12.0, 0]), wind=wind)
     for t in (800.0, 1200.0, 2000.0):
         v = speed_for_arrival(ROUTE, t, **kw)
         assert flight_times(ROUTE, speed_mps=v, **kw).arrival_s == pytest.approx(t, abs=1e-9)
 
 
+def test_wind_changes_a_planes_ground_speed_not_a_multirotors():
+    east = np.array([[0, 0, 0], [0.3, 0, 50], [5, 0, 50.0]])
+    kw = dict(cruise_start_index=1, takeoff_alt_m=50.0, origin_alt_amsl_m=0.0,
+              acceptance_radius_m=0.0)
+    tail = Wind(5.0, 270.0)  # from the west: a tail wind flying east
+    cross = Wind(5.0, 0.0)  # from the north: all cross wind
+    p = _no_settle()
+    tas = 20.0 * float(p.tas_ratio_at(50.0))
+    calm = flight_times(east, speed_mps=20.0, profile=p, **kw)
+    with_tail = flight_times(east, speed_mps=20.0, profile=p, wind=tail, **kw)
+    with_cross = flight_times(east, speed_mps=20.0, profile=p, wind=cross, **kw)
+    assert calm.ground_speed_mps[1] == pytest.approx(tas)
+    assert with_tail.ground_speed_mps[1] == pytest.approx(tas + 5.0)
+    assert with_cross.ground_speed_mps[1] == pytest.approx(math.sqrt(tas ** 2 - 25.0))
+    copter = flight_times(east, speed_mps=8.0, profile=MULTIROTOR, wind=tail, **kw)
+    assert copter.ground_speed_mps[1] == pytest.approx(8.0)
+
+
+def test_windows_in_wind_still_bracket_the_command():
+    kw = dict(cruise_start_index=1, takeoff_alt_m=50.0, profile=FIXED_WING, **CALM,
+              wind=Wind(5.0, 90.0))
+    (early, late), ratio = arrival_window(ROUTE, (15.0, 25.0), **kw)
+    assert early < late
+    assert flight_times(ROUTE, speed_mps=25.0 / ratio, **kw).arrival_s == pytest.approx(early)
+    v = speed_for_arrival(ROUTE, 0.5 * (early + late), **kw)
+    assert 15.0 / ratio < v < 25.0 / ratio
+
+
+def test_a_wind_too_strong_for_the_speed_is_refused():
+    kw = dict(cruise_start_index=1, takeoff_alt_m=50.0, profile=FIXED_WING, **CALM,
+              wind=Wind(30.0, 0.0))
+    with pytest.raises(ValueError, match="cross wind"):
+        flight_times(ROUTE, speed_mps=10.0, **kw)
+
+
 def test_window_and_ratio():
-    kw = dict(cruise_start_index=1, takeoff_alt_m=50.0, profile=FIXED_WING,
-              origin_alt_amsl_m=650.0, acceptance_radius_m=50.0)
+    kw = dict(cruise_start_index=1, takeoff_alt_m=50.0, profile=FIXED_WING, **CALM)
     (early, late), ratio = arrival_window(ROUTE, (10.0, 20.0), **kw)
-    assert 1.06 < ratio < 1.08
+    assert float(FIXED_WING.tas_ratio_at(700)) < ratio < float(FIXED_WING.tas_ratio_at(800))
     assert flight_times(ROUTE, speed_mps=20.0 / ratio, **kw).arrival_s == pytest.approx(early)
     assert flight_times(ROUTE, speed_mps=10.0 / ratio, **kw).arrival_s == pytest.approx(late)
 
 
-def test_multirotor_acceleration_costs_v_over_a():
-    kw = dict(cruise_start_index=1, takeoff_alt_m=50.0, profile=MULTIROTOR,
-              origin_alt_amsl_m=0.0, acceptance_radius_m=0.0)
-    route = np.array([[0, 0, 0], [0, 0, 50], [10, 0, 50.0]])
-    ft = flight_times(route, speed_mps=10.0, **kw)
-    assert ft.arrival_s == pytest.approx(20.0 + 1000.0 + 10.0 / 2.5)
+def test_multirotor_start_stop_and_corners():
+    p = MULTIROTOR
+    kw = dict(cruise_start_index=1, takeoff_alt_m=50.0, profile=p, origin_alt_amsl_m=0.0,
+              acceptance_radius_m=0.0)
+    route = np.array([[0, 0, 0], [0, 0, 50], [1, 0, 50.0]])
+    ft = flight_times(route, speed_mps=8.0, **kw)
+    assert ft.arrival_s == pytest.approx(p.takeoff(50.0)[0] + 1000.0 / 8.0 + p.start_stop_s
+                                         + 8.0 / p.acceleration_mps2)
+    corner = np.array([[0, 0, 0], [0, 0, 50], [0.5, 0, 50.0], [0.5, 0.5, 50.0]])
+    turned = flight_times(corner, speed_mps=8.0, **kw).arrival_s
+    assert turned - ft.arrival_s == pytest.approx(
+        p.corner_s_per_rad_mps * (math.pi / 2) * (8.0 - p.corner_free_speed_mps))
+    slow = flight_times(corner, speed_mps=0.5 * p.corner_free_speed_mps, **kw).arrival_s
+    straight = flight_times(route, speed_mps=0.5 * p.corner_free_speed_mps, **kw).arrival_s
+    assert slow == pytest.approx(straight)  # no loss below the corner-free speed
+    for t in (200.0, 300.0, 900.0):  # the inverse across the corner-free speed
+        v = speed_for_arrival(corner, t, **kw)
+        assert flight_times(corner, speed_mps=v, **kw).arrival_s == pytest.approx(t, abs=1e-9)
 
 
 def test_bad_inputs():
@@ -81,7 +148,7 @@ def test_bad_inputs():
     with pytest.raises(ValueError, match="speed_mps"):
         flight_times(ROUTE, cruise_start_index=1, speed_mps=0.0, **kw)
     with pytest.raises(ValueError, match="before the takeoff"):
-        speed_for_arrival(ROUTE, 10.0, cruise_start_index=1, **kw)
+        speed_for_arrival(ROUTE, 5.0, cruise_start_index=1, **kw)
     with pytest.raises(ValueError, match="no profile"):
         profile_for("blimp")
 
@@ -89,22 +156,23 @@ def test_bad_inputs():
 def test_corners_are_flown_on_their_arcs():
     # the same route with and without a bank limit: each corner saves
     # v r (2 tan(theta/2) - theta) / (g tan(bank)) seconds, linear in v
-    import dataclasses
-
     kw = dict(cruise_start_index=1, takeoff_alt_m=50.0, origin_alt_amsl_m=650.0,
               acceptance_radius_m=50.0)
-    point_mass = dataclasses.replace(FIXED_WING, bank_limit_deg=None)
+    banked, through_vertices = _no_settle(45.0), _no_settle(None)
+    r = 0.5 * (float(FIXED_WING.tas_ratio_at(700.0)) + float(FIXED_WING.tas_ratio_at(750.0)))
+    r2 = 0.5 * (float(FIXED_WING.tas_ratio_at(750.0)) + float(FIXED_WING.tas_ratio_at(800.0)))
     for v in (15.0, 30.0):
-        sharp = flight_times(ROUTE, speed_mps=v, profile=FIXED_WING, **kw).arrival_s
-        through = flight_times(ROUTE, speed_mps=v, profile=point_mass, **kw).arrival_s
-        # two right angles at ~1.07-1.08 x the command
-        assert through - sharp == pytest.approx(2 * v * 1.075 * (2 - math.pi / 2) / 9.80665,
-                                                rel=0.01)
-    steep = dataclasses.replace(FIXED_WING, bank_limit_deg=60.0)
-    t45 = flight_times(ROUTE, speed_mps=20.0, profile=FIXED_WING, **kw).arrival_s
+        sharp = flight_times(ROUTE, speed_mps=v, profile=banked, **kw).arrival_s
+        through = flight_times(ROUTE, speed_mps=v, profile=through_vertices, **kw).arrival_s
+        # two right angles
+        assert through - sharp == pytest.approx(v * (r + r2) * (2 - math.pi / 2) / 9.80665,
+                                                rel=1e-6)
+    steep = _no_settle(60.0)
+    t45 = flight_times(ROUTE, speed_mps=20.0, profile=banked, **kw).arrival_s
     t60 = flight_times(ROUTE, speed_mps=20.0, profile=steep, **kw).arrival_s
     assert t60 > t45  # a tighter circle cuts less
-    # the inverse knows it
-    v = speed_for_arrival(ROUTE, 700.0, profile=FIXED_WING, **kw)
-    assert flight_times(ROUTE, speed_mps=v, profile=FIXED_WING, **kw).arrival_s == \
-        pytest.approx(700.0, abs=1e-9)
+    for profile in (banked, FIXED_WING):  # the inverse knows it, calm and windy
+        for wind in (None, Wind(5.0, 200.0)):
+            v = speed_for_arrival(ROUTE, 700.0, profile=profile, wind=wind, **kw)
+            assert flight_times(ROUTE, speed_mps=v, profile=profile, wind=wind,
+                                **kw).arrival_s == pytest.approx(700.0, abs=1e-9)

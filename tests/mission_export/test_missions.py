@@ -10,7 +10,7 @@ import pytest
 
 from gcs_planner.scenario import ScenarioError, load_scenario, parse_scenario
 from gcs_planner.terrain import TerrainModel
-from gcs_planner.vehicles import FIXED_WING
+from gcs_planner.vehicles import FIXED_WING, MULTIROTOR
 from mission_export import items as mi
 from mission_export.files import write_mission_files
 from mission_export.missions import (
@@ -178,12 +178,12 @@ def multirotor_scenario(window_gap="loiter", slow_last=False):
     # a copter's clearance: its targets at 30 m lie ~28 m above this terrain
     data["limits"] = {**data["limits"], "min_clearance_m": 15.0}
     data["fleet"] = [
-        {"id": "a", "start": [1, 1, 0], "target": [6, 2, 30], "speed_mps": [5, 15],
+        {"id": "a", "start": [1, 1, 0], "target": [6, 2, 30], "speed_mps": [5, 10],
          "safe_height_m": 20},
-        {"id": "b", "start": [1, 3, 0], "target": [5, 7, 30], "speed_mps": [5, 15],
+        {"id": "b", "start": [1, 3, 0], "target": [5, 7, 30], "speed_mps": [5, 10],
          "safe_height_m": 20},
         {"id": "c", "start": [2, 1, 0], "target": [2.5, 1.5, 30],
-         "speed_mps": [5, 6] if slow_last else [5, 15], "safe_height_m": 20},
+         "speed_mps": [5, 6] if slow_last else [5, 10], "safe_height_m": 20},
     ]
     return parse_scenario(data)
 
@@ -216,7 +216,7 @@ def test_window_gap_loiters_the_early_uav(tmp_path):
     write_waypoints(path, short.items)
     _, times = track_from_items(sc, "c", read_waypoints(path))
     assert times.arrival_s == pytest.approx(ms.arrival_time_s, abs=1e-6)
-    assert ms.residual_uncertainty_s >= 3.0
+    assert ms.residual_uncertainty_s >= MULTIROTOR.residual_s
 
 
 def test_window_gap_refused_with_numbers():
