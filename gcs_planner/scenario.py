@@ -449,6 +449,26 @@ class ThreatZone(_Strict):
     height_m: Annotated[Num, Field(ge=-500.0, le=MAX_ABS_Z_M)]
 
 
+# A surface wind beyond this is a storm no small UAV flies in, or a unit mistake.
+MAX_WIND_MPS = 40.0
+
+
+class WindSettings(_Strict):
+    """A constant wind over the whole area: speed, and the direction it blows FROM in
+    degrees true (meteorology: 270 is a west wind, blowing towards the east)."""
+
+    speed_mps: Annotated[Num, Field(ge=0.0)]
+    from_deg: Annotated[Num, Field(ge=0.0, le=360.0)]
+
+    @field_validator("speed_mps")
+    @classmethod
+    def _plausible_wind(cls, v: float) -> float:
+        if v > MAX_WIND_MPS:
+            raise ValueError(f"{v:.6g} m/s is above {MAX_WIND_MPS:.0f} m/s: the wind speed is "
+                             "in m/s, not km/h or kn")
+        return v
+
+
 class Scenario(_Strict):
     version: Literal[1]
     name: Annotated[str, Field(strict=True, min_length=1, max_length=100)]
@@ -461,6 +481,7 @@ class Scenario(_Strict):
     limits: Limits = Limits()
     no_fly: NoFlyZones | None = None
     threats: Annotated[list[ThreatZone], Field(max_length=MAX_ZONES)] = []
+    wind: WindSettings | None = None
 
     @model_validator(mode="before")
     @classmethod
@@ -574,6 +595,13 @@ class Scenario(_Strict):
                                          "end in a no-fly or threat zone")
             if uav.start[:2] == uav.target[:2]:
                 raise ValueError(f"fleet.{i} ({uav.id}): start and target have the same x, y")
+            # a plane's speeds are through the air (a multirotor's over the ground: the
+            # export checks the air speed that takes against the vehicle's limit)
+            if self.wind is not None and self.mission.vehicle_type == "fixed_wing" \
+                    and uav.speed_mps[1] <= self.wind.speed_mps:
+                raise ValueError(
+                    f"fleet.{i} ({uav.id}): vmax {uav.speed_mps[1]:g} m/s is not above the "
+                    f"wind's {self.wind.speed_mps:g} m/s: it could not make headway into it")
         from gcs_planner.admission import input_problems  # it needs the whole scenario
 
         problems = input_problems(self, model)

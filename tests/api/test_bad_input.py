@@ -52,6 +52,9 @@ _DELETE = object()
     (["terrain"], _DELETE, "terrain: Field required"),
     (["version"], 2, "version: Input should be 1"),
     (["fleet"], [], "fleet: List should have at least 1 item"),
+    (["wind"], {"speed_mps": 5, "from_deg": 400}, "wind.from_deg: Input should be less than"),
+    (["wind"], {"speed_mps": 90, "from_deg": 270}, "wind.speed_mps: 90 m/s is above 40 m/s"),
+    (["wind"], {"speed_kt": 5, "from_deg": 270}, "wind.speed_kt: Extra inputs"),
 ])
 def test_invalid_scenario_is_422_with_field_and_reason(client, path, value, expected):
     r = client.post("/plan", json=mutated(path, value))

@@ -104,6 +104,7 @@ def bad_scenario(tmp_path, edit):
     (lambda d: d["fleet"][1].update(start=[50, 45, 0]), ["fleet.1.start", "inside a mountain"]),
     (lambda d: d["fleet"][0].update(speed_mps=[60, 40]), ["fleet.0.speed_mps", "greater"]),
     (lambda d: d["planner"].update(iterations="150"), ["planner.iterations"]),
+    (lambda d: d.update(wind={"speed_mps": -1, "from_deg": 90}), ["wind.speed_mps"]),
 ])
 def test_invalid_scenario_exits_2_naming_the_field(tmp_path, capsys, edit, expected):
     out = tmp_path / "out"

@@ -100,3 +100,27 @@ def test_fleet_of_256_is_valid_and_larger_is_refused_by_its_size(case1_dict):
     msg = refused(case1_dict)
     assert "fleet: 257 UAVs; a scenario plans at most 256" in msg
     assert "speed_mps" not in msg  # refused before each UAV is validated
+
+
+def test_wind_is_optional_strict_and_checked(case1_dict):
+    assert parse_scenario(case1_dict).wind is None
+    case1_dict["wind"] = {"speed_mps": 5, "from_deg": 270}
+    wind = parse_scenario(case1_dict).wind
+    assert (wind.speed_mps, wind.from_deg) == (5.0, 270.0)
+    for bad, expected in [
+        ({"speed_mps": -2, "from_deg": 0}, "wind.speed_mps: Input should be greater than"),
+        ({"speed_mps": 72, "from_deg": 0}, "not km/h or kn"),
+        ({"speed_mps": 5, "from_deg": 361}, "wind.from_deg: Input should be less than"),
+        ({"speed_mps": "5", "from_deg": 0}, "wind.speed_mps: Input should be a valid number"),
+        ({"speed_mps": 5}, "wind.from_deg: Field required"),
+        ({"speed_mps": 5, "from_deg": 0, "gust_mps": 3}, "wind.gust_mps: Extra inputs"),
+    ]:
+        case1_dict["wind"] = bad
+        assert expected in refused(case1_dict), bad
+
+
+def test_wind_the_fleet_cannot_fly_into_is_refused(case1_dict):
+    case1_dict["wind"] = {"speed_mps": 30, "from_deg": 90}
+    case1_dict["fleet"][2]["speed_mps"] = [20, 30]
+    msg = refused(case1_dict)
+    assert "fleet.2 (uav3): vmax 30 m/s is not above the wind's 30 m/s" in msg

@@ -1,41 +1,48 @@
-"""Synchronised arrivals flown on ArduPilot SITL (ArduPlane, ArduCopter).
+"""Synchronised arrivals flown on ArduPilot SITL (ArduPlane, ArduCopter), calm and windy.
 
 Each case plans a scenario with `gcs-planner plan`, starts one SITL instance per UAV at
-its mission's home, uploads with `gcs-planner upload`, arms, flies AUTO at a speed-up
-and measures in simulated time when each vehicle reaches its target
-(MISSION_ITEM_REACHED). The fleets differ in path length, cruise altitude and takeoff
-height; the arrivals must lie within 1 s of each other.
+its mission's home (with the scenario's wind as SIM_WIND_SPD / SIM_WIND_DIR), uploads
+with `gcs-planner upload`, arms, flies AUTO at a speed-up and measures in simulated time
+when each vehicle reaches its target (MISSION_ITEM_REACHED). The fleets differ in path
+length, cruise altitude and takeoff height; the arrivals must lie within 1 s of each
+other. `bench/bench_sitl_sync.py` flies the same cases and prints the figures.
 """
 
 from __future__ import annotations
 
 import pytest
 
-from tests.sitl.ardupilot import arrival_spread_s, fleet_for_missions, fly_fleet
-from tests.sitl.conftest import plan_scenario, requires
+from tests.sitl.ardupilot import fly_scenario
+from tests.sitl.conftest import requires, sitl_scenario
 
 pytestmark = [pytest.mark.sitl, requires("arduplane", "arducopter")]
 
 SPEEDUP = 40.0
 MAX_SPREAD_S = 1.0
+WIND = {"speed_mps": 5.0, "from_deg": 250.0}
+# the same fleets, calm and in a 5 m/s wind from 250 deg
+CASES = {
+    "planes-calm": ("planes", None),
+    "copters-calm": ("copters", None),
+    "planes-wind": ("planes", WIND),
+    "copters-wind": ("copters", WIND),
+}
 
 
 @pytest.mark.timeout(300)
-@pytest.mark.parametrize("name, vehicle", [("planes", "plane")])
-def test_fleet_arrives_together(name, vehicle, sitl_scenario, tmp_path, record_property):
+@pytest.mark.parametrize("case", list(CASES))
+def test_fleet_arrives_together(case, tmp_path, record_property):
+    name, wind = CASES[case]
     scenario = sitl_scenario(name)
-    out = tmp_path / "plan"
-    plan = plan_scenario(scenario, out)
-    ids = [u["id"] for u in scenario["fleet"]]
-    # the fleet differs in length, cruise altitude and takeoff height
-    missions = {m["uav_id"]: m for m in plan["missions"]["uavs"]}
+    if wind is not None:
+        scenario["wind"] = wind
+    flown = fly_scenario(scenario, tmp_path, speedup=SPEEDUP)
+    missions = {m["uav_id"]: m for m in flown.plan["missions"]["uavs"]}
+    ids = list(flown.flights)
+    # the fleet differs in length and takeoff height
     assert len({round(missions[u]["length_m"], -1) for u in ids}) == len(ids)
     assert len({round(missions[u]["takeoff_alt_m"]) for u in ids}) == len(ids)
-    with fleet_for_missions(vehicle, out, ids, speedup=SPEEDUP) as sitls:
-        flights = fly_fleet(out, sitls)
-    spread = arrival_spread_s(flights)
-    t_star = plan["missions"]["arrival_time_s"]
-    record_property("arrival_spread_s", round(spread, 3))
-    record_property("arrivals_minus_t_star_s",
-                    {u: round(f.arrival_s - t_star, 2) for u, f in flights.items()})
-    assert spread <= MAX_SPREAD_S, {u: f.arrival_s for u, f in flights.items()}
+    record_property("arrival_spread_s", round(flown.spread_s, 3))
+    record_property("arrival_minus_t_star_s",
+                    {u: round(v, 2) for u, v in flown.offsets_s().items()})
+    assert flown.spread_s <= MAX_SPREAD_S, flown.offsets_s()
