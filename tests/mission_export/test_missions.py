@@ -318,3 +318,15 @@ def test_yaw_param_per_vehicle_type():
     assert math.isnan(fw[1].param4)  # takeoff: NaN, as QGroundControl writes it
     mr = build_missions(multirotor_scenario(), hand_paths(multirotor_scenario(), 3))
     assert all(math.isnan(i.param4) for i in mr.missions[0].items[3:] if i.command == 16)
+
+
+def test_multirotor_speeds_above_its_top_speed_are_not_promised():
+    # the SITL quad flies no faster than 10.2 m/s: a window at 15 m/s would be a promise
+    # it cannot keep, so the window stops at the profile's top speed, with a note
+    data = multirotor_scenario().model_dump(mode="json")
+    for uav in data["fleet"]:
+        uav["speed_mps"] = [5, 15]
+    sc = parse_scenario(data)
+    ms = build_missions(sc, hand_paths(sc, stations=3))
+    assert all(m.speed_mps <= MULTIROTOR.top_speed_mps for m in ms.missions)
+    assert any("above the multirotor's top speed 10 m/s are not used" in n for n in ms.notes)
