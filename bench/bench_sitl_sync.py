@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from tests.sitl.ardupilot import fly_scenario  # noqa: E402
-from tests.sitl.conftest import sitl_scenario  # noqa: E402
+from tests.sitl.conftest import load_sitl_scenario  # noqa: E402
 from tests.sitl.harness import missing_binaries  # noqa: E402
 from tests.sitl.test_ardupilot_sync import CASES  # noqa: E402
 
@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'case':14s} {'uav':6s} {'T* s':>8s} {'arrival s':>10s} {'diff s':>7s}")
     for case in args.cases.split(","):
         name, wind = CASES[case]
-        scenario = sitl_scenario(name)
+        scenario = load_sitl_scenario(name)
         if wind is not None:
             scenario["wind"] = wind
         started = time.monotonic()

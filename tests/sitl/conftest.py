@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
-from tests.sitl.harness import ROOT, missing_binaries
+from tests.sitl.harness import ROOT, missing_binaries, run_plan
 
 DATA = ROOT / "tests" / "data" / "sitl"
 
@@ -17,6 +18,22 @@ def requires(*binaries: str) -> pytest.MarkDecorator:
     return pytest.mark.skipif(reason is not None, reason=reason or "")
 
 
-def sitl_scenario(name: str) -> dict:
+def load_sitl_scenario(name: str) -> dict:
     """tests/data/sitl/<name>.json as a dict."""
     return json.loads((DATA / f"{name}.json").read_text())
+
+
+@pytest.fixture
+def sitl_scenario():
+    """`load_sitl_scenario` as a fixture."""
+    return load_sitl_scenario
+
+
+def plan_scenario(scenario: Path | dict, out: Path, *extra: str) -> dict:
+    """`gcs-planner plan SCENARIO --out OUT --no-plot` (the real command); its plan.json.
+    A dict is written next to `out` first."""
+    if isinstance(scenario, dict):
+        path = out.with_name(out.name + "-scenario.json")
+        path.write_text(json.dumps(scenario))
+        scenario = path
+    return run_plan(Path(scenario), out, *extra)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import pytest
 
 from tests.sitl.ardupilot import fly_scenario
-from tests.sitl.conftest import requires, sitl_scenario
+from tests.sitl.conftest import load_sitl_scenario, requires
 
 pytestmark = [pytest.mark.sitl, requires("arduplane", "arducopter")]
 
@@ -33,7 +33,7 @@ CASES = {
 @pytest.mark.parametrize("case", list(CASES))
 def test_fleet_arrives_together(case, tmp_path, record_property):
     name, wind = CASES[case]
-    scenario = sitl_scenario(name)
+    scenario = load_sitl_scenario(name)
     if wind is not None:
         scenario["wind"] = wind
     flown = fly_scenario(scenario, tmp_path, speedup=SPEEDUP)

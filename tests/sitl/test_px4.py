@@ -110,11 +110,9 @@ def test_three_px4_quads_arrive_together(sitl_scenario, tmp_path, record_propert
 
 @pytest.mark.timeout(240)
 @requires("arducopter")
-@pytest.mark.xfail(strict=True, reason=(
-    "ArduCopter's profile (gcs_planner.vehicles.MULTIROTOR) is ArduCopter's defaults, not "
-    "measured: on this SITL its arrival came 9.5 s after T* while the PX4 quads came "
-    "within 2.6 s (docs/calibration.md); the mixed plane fleet the target names cannot "
-    "fly on PX4 SIH (docs/calibration.md \"PX4 fixed wing\")"))
+# ArduCopter's profile is measured (docs/calibration.md "ArduCopter SITL"): its quad
+# arrived 0.3 s from T*, within the PX4 quads' residual (a mixed plane fleet still cannot
+# fly: docs/calibration.md "PX4 fixed wing")
 def test_a_fleet_of_arducopter_and_px4_quads_arrives_together(sitl_scenario, tmp_path,
                                                               record_property):
     scenario = sitl_scenario("mixed-copters")
