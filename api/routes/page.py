@@ -2,7 +2,7 @@
 
 - `GET /`: the page (static files of `api/static`, served under `/static`).
 - `GET /config`: what the page needs of the settings (tile layer, vehicle names).
-- `POST /terrain`, `GET /plan/{id}/terrain`: the terrain height on a grid of the
+- `POST /terrain/grid`, `GET /plan/{id}/terrain`: the terrain height on a grid of the
   bounds, from whatever terrain model the scenario has (`gcs_planner.terrain.terrain_for`:
   analytic or a DEM), for the page's relief map and 3-D surface.
 - `POST /scenarios/validate`: the scenario as the service plans it (local points).
@@ -70,8 +70,8 @@ def terrain_grid(scenario: Scenario, n: int) -> TerrainGrid:
                        z_m=z.round(2).tolist(), z_min_m=float(z.min()), z_max_m=float(z.max()))
 
 
-@router.post("/terrain", response_model=TerrainGrid, summary="Terrain grid of a scenario",
-             responses={422: {"model": Problem}})
+@router.post("/terrain/grid", response_model=TerrainGrid,
+             summary="Terrain grid of a scenario", responses={422: {"model": Problem}})
 def scenario_terrain(
     scenario: Annotated[Scenario, Body(openapi_examples=SCENARIO_EXAMPLES)],
     n: GridSize = DEFAULT_GRID,

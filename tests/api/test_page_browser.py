@@ -253,12 +253,21 @@ def test_a_json_file_with_a_geodetic_start_loads_as_local(page, server, tmp_path
     origin = scenario["origin"]
     scenario["fleet"][0]["start"] = {"lat_deg": origin["lat_deg"], "lon_deg": origin["lon_deg"],
                                      "alt_m": 0, "alt_ref": "agl"}
+    # airspace, drawn on the map: a no-fly polygon (lon, lat) and a threat cylinder
+    scenario["no_fly"] = {"type": "FeatureCollection", "features": [{
+        "type": "Feature", "properties": {"name": "range", "ceiling_m": 900},
+        "geometry": {"type": "Polygon", "coordinates": [[
+            [149.60, -35.00], [149.65, -35.00], [149.65, -34.95], [149.60, -34.95],
+            [149.60, -35.00]]]}}]}
+    scenario["threats"] = [{"center": {"lat_deg": -35.2, "lon_deg": 149.3}, "radius_m": 2000,
+                            "height_m": 1000}]
     path = tmp_path / "mine.json"
     path.write_text(json.dumps(scenario))
     open_page(page, server)
     page.set_input_files("#scenario-file", str(path))
     page.wait_for_selector('.leaflet-marker-icon[title="uav1 start"]', timeout=WAIT_MS)
     assert page.input_value("#sc-name") == "from-a-file"
+    assert page.locator("path.no-fly").count() == 1 and page.locator("path.threat").count() == 1
     # the service made the lat/lon start local: the origin is (0, 0)
     assert abs(float(page.input_value('[data-path="fleet.0.start.0"]'))) < 1e-3
     assert abs(float(page.input_value('[data-path="fleet.0.start.1"]'))) < 1e-3
@@ -364,6 +373,9 @@ def test_a_configured_tile_layer_is_drawn_under_the_relief(page, tiled_server):
     open_page(page, tiled_server)
     load_case1(page)
     page.wait_for_selector("img.leaflet-tile-loaded", timeout=WAIT_MS)
+    # every tile answered (none left loading when the page closes)
+    page.wait_for_function("[...document.querySelectorAll('img.leaflet-tile')]"
+                           ".every((img) => img.complete)", timeout=WAIT_MS)
     assert "test tiles" in page.inner_text(".leaflet-control-attribution")
     opacity = page.evaluate("getComputedStyle(document.querySelector('.terrain-canvas')).opacity")
     assert float(opacity) < 1  # the relief lets the tiles show through

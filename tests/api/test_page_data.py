@@ -129,7 +129,7 @@ def test_tile_url_setting_is_checked(tmp_path, url, reason):
 
 
 def test_terrain_grid_is_the_scenarios_terrain_model(client):
-    r = client.post("/terrain", params={"n": 11}, json=CASE1)
+    r = client.post("/terrain/grid", params={"n": 11}, json=CASE1)
     assert r.status_code == 200, r.text
     grid = r.json()
     assert grid["x_km"][0] == 0 and grid["x_km"][-1] == 100 and len(grid["y_km"]) == 11
@@ -147,11 +147,11 @@ def test_terrain_grid_is_the_scenarios_terrain_model(client):
 def test_terrain_of_an_invalid_scenario_is_422_naming_the_field(client):
     bad = json.loads(json.dumps(CASE1))
     bad["bounds"]["x_km"] = [100, 0]
-    r = client.post("/terrain", json=bad)
+    r = client.post("/terrain/grid", json=bad)
     assert r.status_code == 422
     assert any(line.startswith("bounds: x_km") for line in r.json()["errors"]), r.json()
     for n in (1, 10_000):
-        r = client.post("/terrain", params={"n": n}, json=CASE1)
+        r = client.post("/terrain/grid", params={"n": n}, json=CASE1)
         assert r.status_code == 422 and r.json()["errors"][0].startswith("query.n"), r.text
 
 
@@ -160,7 +160,7 @@ def test_job_terrain_scenario_and_paths(client, planned):
     assert client.get(f"/plan/{job}/scenario").json() == parse_scenario(scenario).model_dump(
         mode="json")
     assert client.get(f"/plan/{job}/terrain", params={"n": 9}).json() == client.post(
-        "/terrain", params={"n": 9}, json=scenario).json()
+        "/terrain/grid", params={"n": 9}, json=scenario).json()
     paths = client.get(f"/plan/{job}/paths").json()
     result = client.get(f"/plan/{job}").json()["result"]
     plan_json = client.get(f"/plan/{job}/plan.json").json()

@@ -129,7 +129,7 @@ async function loadScenario(raw) {
   $("#iterations").value = planner.iterations ?? 150;
   mapView.setPaths(null);
   try {
-    setTerrain(scenario, await postJSON(`/terrain?n=${GRID}`, scenario));
+    setTerrain(scenario, await postJSON(`/terrain/grid?n=${GRID}`, scenario));
     mapView.setScenario(editor.scenario, state.frame);
     mapView.fit(scenario);
   } catch (err) {

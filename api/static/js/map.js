@@ -98,7 +98,8 @@ export class MapView {
     L.polygon(edge.map(([x, y]) => frame.toLatLon(x, y)), { color: "#14233a", weight: 2,
       fill: false, dashArray: "6 4", interactive: false, className: "bounds" })
       .addTo(this.scenarioLayer);
-    (scenario.terrain.peaks || []).forEach((p, k) => {
+    this._airspace(scenario);
+    ((scenario.terrain && scenario.terrain.peaks) || []).forEach((p, k) => {
       L.circleMarker(frame.toLatLon(p.center_km[0], p.center_km[1]), { radius: 4,
         color: "#3b2a1a", weight: 1, fillColor: "#fff", fillOpacity: 0.9, className: "peak" })
         .bindTooltip(esc(`peak ${k + 1}: ${p.height_m} m, slope ${p.slope_km.join(" × ")} km`))
@@ -122,6 +123,28 @@ export class MapView {
         marker.addTo(this.scenarioLayer);
         if (editable) this._keyboardMove(marker, i, which, pt, b);
       }
+    });
+  }
+
+  // No-fly zones (GeoJSON, lon/lat) and threat cylinders, with their vertical extent.
+  _airspace(scenario) {
+    const amsl = (v, none) => (v === null || v === undefined ? none : `${v} m AMSL`);
+    if (scenario.no_fly && Array.isArray(scenario.no_fly.features)) {
+      L.geoJSON(scenario.no_fly, {
+        style: { color: "#b00020", weight: 2, fillColor: "#b00020", fillOpacity: 0.18,
+          className: "no-fly" },
+        onEachFeature: (f, layer) => {
+          const p = f.properties || {};
+          layer.bindTooltip(esc(`no-fly ${p.name || f.id || ""}: ${amsl(p.floor_m, "ground")}`
+            + ` to ${amsl(p.ceiling_m, "unlimited")}`));
+        },
+      }).addTo(this.scenarioLayer);
+    }
+    (scenario.threats || []).forEach((t, k) => {
+      L.circle([t.center.lat_deg, t.center.lon_deg], { radius: t.radius_m, color: "#7a0019",
+        weight: 2, dashArray: "4 3", fillColor: "#7a0019", fillOpacity: 0.15, className: "threat" })
+        .bindTooltip(esc(`threat ${k + 1}: ${t.radius_m} m radius, ground to ${t.height_m} m AMSL`))
+        .addTo(this.scenarioLayer);
     });
   }
 
