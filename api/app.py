@@ -32,9 +32,11 @@ from api.pool import (
 from api.problems import problem_body, problem_response
 from api.routes import ROUTERS
 from api.routes.page import STATIC_DIR
+from api.routes.terrain import TERRAIN_UPLOAD_PATH
 from api.schemas import Problem
 from api.settings import Settings, get_settings
 from api.store import JobStore
+from gcs_planner.geography import DEM_STORE
 from gcs_planner.scenario import describe_validation_error
 
 log = logging.getLogger(__name__)
@@ -56,26 +58,47 @@ class _TooLarge(StarletteHTTPException):
                                            " (GCS_PLANNER_MAX_BODY_BYTES)"))
 
 
+class DemStoreMiddleware:
+    """Scenarios validated while serving a request resolve `"dem": {"id"}` in this
+    service's DEM store (gcs_planner.geography.DEM_STORE)."""
+
+    def __init__(self, app: ASGIApp, terrain_dir: object) -> None:
+        self.app = app
+        self.terrain_dir = terrain_dir
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        token = DEM_STORE.set(self.terrain_dir)
+        try:
+            await self.app(scope, receive, send)
+        finally:
+            DEM_STORE.reset(token)
+
+
 class BodyLimitMiddleware:
     """413 for bodies over the limit: at once from Content-Length, or while reading a
     body sent without one (chunked)."""
 
-    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+    def __init__(self, app: ASGIApp, max_bytes: int,
+                 path_limits: dict[str, tuple[int, str]] | None = None) -> None:
         self.app = app
         self.max_bytes = max_bytes
+        # path -> (its own limit, the setting's name): a DEM upload is larger than a plan
+        self.path_limits = path_limits or {}
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        max_bytes, setting = self.path_limits.get(
+            scope.get("path", ""), (self.max_bytes, "GCS_PLANNER_MAX_BODY_BYTES"))
         length = dict(scope["headers"]).get(b"content-length")
         if length is not None:
             if not length.isdigit():
                 await _send_problem(send, 400, "invalid Content-Length header")
                 return
-            if int(length) > self.max_bytes:
+            if int(length) > max_bytes:
                 await _send_problem(send, 413, f"request body of {int(length)} bytes is larger"
-                                    f" than {self.max_bytes} (GCS_PLANNER_MAX_BODY_BYTES)")
+                                    f" than {max_bytes} ({setting})")
                 return
         received = 0
 
@@ -84,8 +107,8 @@ class BodyLimitMiddleware:
             message = await receive()
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
-                if received > self.max_bytes:
-                    raise _TooLarge(self.max_bytes)  # an HTTPException: the app answers 413
+                if received > max_bytes:
+                    raise _TooLarge(max_bytes)  # an HTTPException: the app answers 413
             return message
 
         await self.app(scope, limited, send)
@@ -243,6 +266,8 @@ def create_app(
     app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(sqlite3.Error, _store_unavailable)
     app.add_exception_handler(Exception, _unexpected)
-    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes, path_limits={
+        TERRAIN_UPLOAD_PATH: (settings.max_dem_bytes, "GCS_PLANNER_MAX_DEM_BYTES")})
+    app.add_middleware(DemStoreMiddleware, terrain_dir=settings.terrain_dir)
     app.add_middleware(HTTPMetricsMiddleware)
     return app

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from contextvars import ContextVar
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -32,6 +33,10 @@ if TYPE_CHECKING:
     from gcs_planner.scenario import GeodeticPoint
 
 Ground = Callable[[np.ndarray, np.ndarray, str], np.ndarray]
+
+# Where DEMs uploaded to the service are (`"dem": {"id"}`), for validation without
+# parse_scenario's context (the HTTP body): set per request by the service.
+DEM_STORE: ContextVar[Path | None] = ContextVar("dem_store", default=None)
 
 MIN_PAD_KM = 1.0
 PAD_FRACTION = 0.25  # encoding.CORRIDOR_HALF_WIDTH: the search corridor's half-width
@@ -65,7 +70,7 @@ def _resolve_dem(dem: dict, context: dict) -> dict | None:
         if not p.is_absolute():
             p = Path(context.get("base_dir") or Path.cwd()) / p
     else:
-        store = context.get("terrain_dir")
+        store = context.get("terrain_dir") or DEM_STORE.get()
         if store is None:
             raise ValueError(f"terrain.dem.id: {src.id}: no DEM store here (a DEM by id is "
                              "for the HTTP service; elsewhere give a path)")
@@ -81,7 +86,8 @@ def _resolve_dem(dem: dict, context: dict) -> dict | None:
         dem_info(p)
     except DemError as exc:
         raise ValueError(f"terrain.dem.path: {exc}") from None
-    return {**src.model_dump(exclude_none=True), "path": str(p)}
+    # the resolved form names the file only (an uploaded DEM's file is named by its id)
+    return {**src.model_dump(exclude_none=True, exclude={"id"}), "path": str(p)}
 
 
 def _geodetic(value: object) -> GeodeticPoint | None:
