@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import tempfile
 from pathlib import Path
 
 from fastapi import APIRouter, HTTPException, Request, status
@@ -54,16 +55,20 @@ def _public(dem_id: str, path: Path) -> DemPublic:
 
 
 def _store(data: bytes, directory: Path) -> tuple[str, Path]:
-    """Validate and store the file; (id, path). DemError when it is no usable DEM."""
+    """Validate and store the file; (id, path). DemError when it is no usable DEM
+    (then nothing is written to `directory`)."""
     dem_id = hashlib.sha256(data).hexdigest()
-    directory.mkdir(parents=True, exist_ok=True)
     final = directory / f"{dem_id}.tif"
     if final.is_file():
         return dem_id, final
+    with tempfile.TemporaryDirectory(prefix="gcs-planner-dem-") as scratch:
+        probe = Path(scratch) / "upload.tif"
+        probe.write_bytes(data)
+        dem_info(probe)  # raises DemError naming what is wrong
+    directory.mkdir(parents=True, exist_ok=True)
     tmp = directory / f".{dem_id}.tmp-{os.getpid()}"
     try:
         tmp.write_bytes(data)
-        dem_info(tmp)  # raises DemError naming what is wrong
         os.replace(tmp, final)
     finally:
         tmp.unlink(missing_ok=True)
