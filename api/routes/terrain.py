@@ -6,7 +6,7 @@ GCS_PLANNER_MAX_DEM_BYTES), checks it is a DEM the planner can use (one numeric 
 a CRS, >= 2 x 2 cells, an extent that maps to WGS84), stores it under its SHA-256 (the
 id: the same file uploaded twice is one DEM) in GCS_PLANNER_TERRAIN_DIR, and answers
 201 with the id and what the file is. `GET /terrain/dem/{id}` says what a stored DEM
-is. (`POST /terrain` is the page's terrain grid of a scenario: api/routes/page.py.)
+is. (`POST /terrain/grid` is the page's terrain grid of a scenario: api/routes/page.py.)
 """
 
 from __future__ import annotations
