@@ -32,7 +32,7 @@ from api.pool import (
 from api.problems import problem_body, problem_response
 from api.routes import ROUTERS
 from api.routes.page import STATIC_DIR
-from api.routes.terrain import TERRAIN_UPLOAD_PATH
+from api.routes.terrain import TERRAIN_UPLOAD_PATHS
 from api.schemas import Problem
 from api.settings import Settings, get_settings
 from api.store import JobStore
@@ -267,7 +267,8 @@ def create_app(
     app.add_exception_handler(sqlite3.Error, _store_unavailable)
     app.add_exception_handler(Exception, _unexpected)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes, path_limits={
-        TERRAIN_UPLOAD_PATH: (settings.max_dem_bytes, "GCS_PLANNER_MAX_DEM_BYTES")})
+        path: (settings.max_dem_bytes, "GCS_PLANNER_MAX_DEM_BYTES")
+        for path in TERRAIN_UPLOAD_PATHS})
     app.add_middleware(DemStoreMiddleware, terrain_dir=settings.terrain_dir)
     app.add_middleware(HTTPMetricsMiddleware)
     return app

@@ -49,7 +49,7 @@ class Settings(BaseSettings):
     # A job running longer is failed with this reason and its worker process recycled.
     job_time_limit_s: Annotated[float, Field(gt=0.0)] = 900.0
     max_body_bytes: Annotated[int, Field(ge=1024)] = 1_000_000
-    # Uploaded DEMs (POST /terrain/dem), by id; and the largest accepted.
+    # Uploaded DEMs (POST /terrain), by id; and the largest accepted.
     terrain_dir: Path = Path("gcs-planner-terrain")
     max_dem_bytes: Annotated[int, Field(ge=1024)] = 50_000_000
     max_fleet: Annotated[int, Field(ge=1, le=MAX_FLEET)] = 16

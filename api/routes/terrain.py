@@ -1,11 +1,13 @@
-"""/terrain/dem: DEMs uploaded once and referenced by id from scenarios
+"""/terrain: DEMs uploaded once and referenced by id from scenarios
 (`"terrain": {"dem": {"id": ...}}`).
 
-`POST /terrain/dem` takes the raw file (a GeoTIFF or any raster GDAL reads; at most
+`POST /terrain` (also reachable as `POST /terrain/dem`) takes the raw file (a GeoTIFF
+or any raster GDAL reads; at most
 GCS_PLANNER_MAX_DEM_BYTES), checks it is a DEM the planner can use (one numeric band,
 a CRS, >= 2 x 2 cells, an extent that maps to WGS84), stores it under its SHA-256 (the
 id: the same file uploaded twice is one DEM) in GCS_PLANNER_TERRAIN_DIR, and answers
-201 with the id and what the file is. `GET /terrain/dem/{id}` says what a stored DEM
+201 with the id and what the file is. `GET /terrain/{id}` (or `/terrain/dem/{id}`)
+says what a stored DEM
 is. (`POST /terrain/grid` is the page's terrain grid of a scenario: api/routes/page.py.)
 """
 
@@ -25,10 +27,13 @@ from api.deps import SettingsDep
 from api.schemas import Problem
 from gcs_planner.geo.dem import DemError, dem_info
 
-TERRAIN_UPLOAD_PATH = "/terrain/dem"
+TERRAIN_UPLOAD_PATH = "/terrain"
+# the path this upload first had; kept so clients written against it go on working
+TERRAIN_UPLOAD_ALIAS = "/terrain/dem"
+TERRAIN_UPLOAD_PATHS = (TERRAIN_UPLOAD_PATH, TERRAIN_UPLOAD_ALIAS)
 ID_PATTERN = re.compile(r"^[0-9a-f]{64}$")
 
-router = APIRouter(prefix=TERRAIN_UPLOAD_PATH, tags=["terrain"])
+router = APIRouter(tags=["terrain"])
 
 
 class DemPublic(BaseModel):
@@ -75,7 +80,9 @@ def _store(data: bytes, directory: Path) -> tuple[str, Path]:
     return dem_id, final
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=DemPublic,
+@router.post(TERRAIN_UPLOAD_ALIAS, status_code=status.HTTP_201_CREATED,
+             response_model=DemPublic, include_in_schema=False)
+@router.post(TERRAIN_UPLOAD_PATH, status_code=status.HTTP_201_CREATED, response_model=DemPublic,
              summary="Upload a DEM",
              responses={413: {"model": Problem, "description": "Larger than "
                                                               "GCS_PLANNER_MAX_DEM_BYTES"},
@@ -98,7 +105,9 @@ async def upload_dem(request: Request, settings: SettingsDep) -> DemPublic:
     return _public(dem_id, path)
 
 
-@router.get("/{dem_id}", response_model=DemPublic, summary="A stored DEM",
+@router.get(TERRAIN_UPLOAD_ALIAS + "/{dem_id}", response_model=DemPublic,
+            include_in_schema=False)
+@router.get(TERRAIN_UPLOAD_PATH + "/{dem_id}", response_model=DemPublic, summary="A stored DEM",
             responses={404: {"model": Problem}})
 def get_dem(dem_id: str, settings: SettingsDep) -> DemPublic:
     path = Path(settings.terrain_dir) / f"{dem_id}.tif"
