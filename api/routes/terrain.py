@@ -1,14 +1,13 @@
 """/terrain: DEMs uploaded once and referenced by id from scenarios
 (`"terrain": {"dem": {"id": ...}}`).
 
-`POST /terrain` (also reachable as `POST /terrain/dem`) takes the raw file (a GeoTIFF
-or any raster GDAL reads; at most
-GCS_PLANNER_MAX_DEM_BYTES), checks it is a DEM the planner can use (one numeric band,
-a CRS, >= 2 x 2 cells, an extent that maps to WGS84), stores it under its SHA-256 (the
-id: the same file uploaded twice is one DEM) in GCS_PLANNER_TERRAIN_DIR, and answers
-201 with the id and what the file is. `GET /terrain/{id}` (or `/terrain/dem/{id}`)
-says what a stored DEM
-is. (`POST /terrain/grid` is the page's terrain grid of a scenario: api/routes/page.py.)
+`POST /terrain` (also reachable as `POST /terrain/dem`) takes the raw file (a GeoTIFF or
+any raster GDAL reads; at most GCS_PLANNER_MAX_DEM_BYTES), checks it is a DEM the planner
+can use (one numeric band, a CRS, >= 2 x 2 cells, an extent that maps to WGS84), stores
+it under its SHA-256 (the id: the same file uploaded twice is one DEM) in
+GCS_PLANNER_TERRAIN_DIR, and answers 201 with the id and what the file is.
+`GET /terrain/{id}` (or `/terrain/dem/{id}`) says what a stored DEM is.
+(`POST /terrain/grid` is the page's terrain grid of a scenario: api/routes/page.py.)
 """
 
 from __future__ import annotations
