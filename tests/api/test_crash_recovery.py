@@ -123,8 +123,21 @@ def test_kill_9_of_workers_and_of_the_service_under_load_loses_nothing(tmp_path)
     killed_workers: dict[str, int] = {}  # job -> pid killed while running it
     orphans: list[int] = []
 
+    services: list[Service] = []  # stopped at the end whatever happens (no leaked server)
+    try:
+        run_rounds(db, scenario, submitted, finished, killed_workers, orphans, services)
+    finally:
+        for started in services:
+            if started.proc.poll() is None:
+                started.kill()
+    check_the_end(db, submitted, finished, killed_workers)
+
+
+def run_rounds(db, scenario, submitted, finished, killed_workers, orphans,  # noqa: ANN001
+               services) -> None:
     for _round in range(ROUNDS):
         service = Service(db)
+        services.append(service)
         for job_id in submitted:  # every finished job is still there, unchanged
             if job_id in finished:
                 assert snapshot(service, job_id) == finished[job_id], job_id
@@ -157,6 +170,9 @@ def test_kill_9_of_workers_and_of_the_service_under_load_loses_nothing(tmp_path)
         wait_until(lambda pids=pids: not any(alive(p) for p in pids), 10,
                    "orphan workers to exit")
 
+
+
+def check_the_end(db, submitted, finished, killed_workers) -> None:  # noqa: ANN001
     service = Service(db)
     try:
         wait_until(lambda: not rows(db, "SELECT id FROM jobs WHERE status IN"
