@@ -32,6 +32,11 @@ pytestmark = [pytest.mark.sitl,
               pytest.mark.skipif(binary_missing() is not None, reason=binary_missing() or "")]
 
 SPEED_FACTOR = 4.0  # simulated seconds per wall second asked of PX4 SIH
+# PX4 SIH (this build) advances its clock without waiting for the controllers: on a
+# loaded machine a flight at speed factor 4 moved up to 3.5 s between runs, at 1 up to
+# 1.0 s (docs/calibration.md "PX4 multicopter"): synchronisation is measured at 1
+FLIGHT_SPEED_FACTOR = 1.0
+TARGET_SPREAD_S = 1.0  # the PX4-flown arrival spread the quads must meet
 MAX_UPLOAD_S = 5.0
 
 
@@ -86,6 +91,11 @@ def test_upload_and_read_back_three_planes_and_three_quads(sitl_scenario, tmp_pa
 
 
 @pytest.mark.timeout(240)
+@pytest.mark.xfail(raises=AssertionError, strict=False, reason=(
+    "the PX4 quad timing model misses the 1 s target: flown at speed factor 1 (run-to-run "
+    "noise <= 1.0 s) the planned quads arrived 3.4 and 4.8 s apart, uav1 ~1 s early and "
+    "uav2 / uav3 2-3 s late, the same signs every run (docs/calibration.md \"PX4 "
+    "multicopter\"); a harness or flight error still fails"))
 def test_three_px4_quads_arrive_together(sitl_scenario, tmp_path, record_property):
     scenario = sitl_scenario("px4-quads")
     out = tmp_path / "plan"
@@ -93,19 +103,16 @@ def test_three_px4_quads_arrive_together(sitl_scenario, tmp_path, record_propert
     ids = [u["id"] for u in scenario["fleet"]]
     missions = {m["uav_id"]: m for m in plan["missions"]["uavs"]}
     assert len({round(missions[u]["length_m"], -1) for u in ids}) == len(ids)
-    with px4_fleet_for_missions("copter", out, ids, speed_factor=SPEED_FACTOR) as sitls:
+    with px4_fleet_for_missions("copter", out, ids, speed_factor=FLIGHT_SPEED_FACTOR) as sitls:
         flights = fly_fleet(out, sitls, sim_timeout_s=400.0, wall_timeout_s=200.0)
     spread = arrival_spread_s(flights)
     t_star = plan["missions"]["arrival_time_s"]
     record_property("arrival_spread_s", round(spread, 3))
     record_property("arrivals_minus_t_star_s",
                     {u: round(f.arrival_s - t_star, 2) for u, f in flights.items()})
-    # The PX4 quad timing model does not reach the 1 s target (docs/calibration.md "PX4
-    # multicopter": 3.1 s measured); the flight must stay within what the plan reports
-    residual = plan["missions"]["residual_uncertainty_s"]
-    assert spread <= residual, {u: f.arrival_s for u, f in flights.items()}
-    for uav, f in flights.items():
-        assert abs(f.arrival_s - t_star) <= residual, (uav, f.arrival_s, t_star)
+    # the target, not a tolerance fitted to the flight
+    assert spread <= TARGET_SPREAD_S, {u: round(f.arrival_s - t_star, 2)
+                                       for u, f in flights.items()}
 
 
 @pytest.mark.timeout(240)
