@@ -15,7 +15,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import shutil
+import statistics
 import sys
 import tempfile
 import threading
@@ -27,6 +29,20 @@ sys.path.insert(0, str(ROOT))
 from tests.sitl.ardupilot import fly_fleet  # noqa: E402
 from tests.sitl.conftest import plan_scenario  # noqa: E402
 from tests.sitl.px4 import binary_missing, px4_for_mission, wait_started  # noqa: E402
+
+
+def legs_of(flight: object) -> dict:
+    """Each item's reach time and the median horizontal ground speed between reaches."""
+    reached = dict(sorted(flight.reached_s.items()))
+    start = flight.log.started_s
+    times = [t for t in reached.values()]
+    speeds = []
+    for a, b in zip(times, times[1:], strict=False):
+        v = [math.hypot(p.vn_mps, p.ve_mps) for p in flight.log.positions
+             if a < p.t_s - start < b]
+        speeds.append(round(statistics.median(v), 3) if v else float("nan"))
+    return {"reached_s": {k: round(t, 2) for k, t in reached.items()},
+            "leg_speed_mps": speeds}
 
 
 def main() -> int:
@@ -83,10 +99,17 @@ def main() -> int:
     moves = {u: round(max(r[u] for r in rows.values()) - min(r[u] for r in rows.values()), 2)
              for u in ids}
     print("run-to-run move per UAV: " + "  ".join(f"{u} {v:.2f} s" for u, v in moves.items()))
+    legs = {k: {u: legs_of(f) for u, f in fl.items()} for k, fl in results.items()}
+    for k, fl in sorted(legs.items()):
+        for u, r in fl.items():
+            print(f"fleet {k} {u}: item reached at " + " ".join(
+                f"{seq}:{t:.2f}" for seq, t in r["reached_s"].items())
+                  + " | horizontal speed, median per leg " + " ".join(
+                f"{v:.2f}" for v in r["leg_speed_mps"]))
     if args.json:
         args.json.write_text(json.dumps({"t_star_s": t_star, "speed_factor": args.speed_factor,
-                                         "arrival_minus_t_star_s": rows, "moves_s": moves},
-                                        indent=2))
+                                         "arrival_minus_t_star_s": rows, "moves_s": moves,
+                                         "legs": legs}, indent=2))
     return 0
 
 

@@ -222,7 +222,7 @@ POINT_MASS = VehicleProfile(
     residual_s=0.0,
 )
 
-# PX4 SITL (PX4 main 1.17.0-dev, SIH `quadx`), fitted by bench/calibrate_px4.py
+# PX4 SITL (PX4 main 1.17.0-dev, SIH `quadx`), fitted by bench/calibrate_px4.py at speed factor 1
 # (docs/calibration.md "PX4 multicopter"): NAV_TAKEOFF climbs vertically, not linearly in
 # the altitude (ramped; faster than MPC_TKO_SPEED above a few metres), then the quad turns
 # to face the first waypoint (3.5 s, folded into the takeoff times) and accelerates at an
@@ -234,9 +234,11 @@ PX4_MULTIROTOR = VehicleProfile(
     speed_type="ground_speed",
     takeoff_pitch_deg=None,
     takeoff_table=(
-        TakeoffSample(alt_m=20.0, time_s=20.2 + PX4_QUAD_FACE_S, distance_m=0.0),
-        TakeoffSample(alt_m=40.0, time_s=25.45 + PX4_QUAD_FACE_S, distance_m=0.0),
-        TakeoffSample(alt_m=60.0, time_s=35.2 + PX4_QUAD_FACE_S, distance_m=0.0),
+        # measured at speed factor 1 (at 4 the run-to-run noise was 3.5 s: 20.2 / 25.45
+        # / 35.2 s then)
+        TakeoffSample(alt_m=20.0, time_s=18.09 + PX4_QUAD_FACE_S, distance_m=0.0),
+        TakeoffSample(alt_m=40.0, time_s=25.17 + PX4_QUAD_FACE_S, distance_m=0.0),
+        TakeoffSample(alt_m=60.0, time_s=31.06 + PX4_QUAD_FACE_S, distance_m=0.0),
     ),
     takeoff_alt_range_m=(20.0, 300.0),  # below 20 m not measured
     climb_rate_mps=0.0,
