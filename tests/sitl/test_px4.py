@@ -32,10 +32,10 @@ pytestmark = [pytest.mark.sitl,
               pytest.mark.skipif(binary_missing() is not None, reason=binary_missing() or "")]
 
 SPEED_FACTOR = 4.0  # simulated seconds per wall second asked of PX4 SIH
-# PX4 SIH (this build) advances its clock without waiting for the controllers: on a
-# loaded machine a flight at speed factor 4 moved up to 3.5 s between runs, at 1 up to
-# 1.0 s (docs/calibration.md "PX4 multicopter"): synchronisation is measured at 1
-FLIGHT_SPEED_FACTOR = 1.0
+# PX4 SIH (this build) advances its clock without waiting for the controllers, so on a
+# loaded machine a flight is not repeatable at any speed factor tried (docs/calibration.md
+# "PX4 multicopter"); 2 keeps the PX4 tests within their wall budget
+FLIGHT_SPEED_FACTOR = 2.0
 TARGET_SPREAD_S = 1.0  # the PX4-flown arrival spread the quads must meet
 MAX_UPLOAD_S = 5.0
 
@@ -92,10 +92,11 @@ def test_upload_and_read_back_three_planes_and_three_quads(sitl_scenario, tmp_pa
 
 @pytest.mark.timeout(240)
 @pytest.mark.xfail(raises=AssertionError, strict=False, reason=(
-    "the PX4 quad timing model misses the 1 s target: flown at speed factor 1 (run-to-run "
-    "noise <= 1.0 s) the planned quads arrived 3.4 and 4.8 s apart, uav1 ~1 s early and "
-    "uav2 / uav3 2-3 s late, the same signs every run (docs/calibration.md \"PX4 "
-    "multicopter\"); a harness or flight error still fails"))
+    "PX4 SIH quads miss the 1 s target here: the same mission's arrival moves between "
+    "runs on a loaded machine (up to 3.5 s at speed factor 4, 1.6 s at 2, 1.0 then 8.5 s "
+    "at 1) and the timing model misses PX4's stops and corner caps (spreads 3.4-5.7 s "
+    "measured; docs/calibration.md \"PX4 multicopter\"); a harness or flight error "
+    "still fails"))
 def test_three_px4_quads_arrive_together(sitl_scenario, tmp_path, record_property):
     scenario = sitl_scenario("px4-quads")
     out = tmp_path / "plan"
