@@ -26,6 +26,7 @@ Pure numpy on the path: the same path gives the same repair.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -237,10 +238,14 @@ def longest_detour_m(start: np.ndarray, target: np.ndarray, waypoints: int) -> f
     return _length_m(pts)
 
 
-def pad_paths(scenario: Scenario, paths_km: np.ndarray, want_m: np.ndarray,
-              vmax_mps: np.ndarray, terrain: TerrainSurface | None = None
-              ) -> tuple[np.ndarray, list[str]]:
-    """`lengthen_path` for every UAV whose want_m (U,) exceeds its length."""
+def _fix_each_uav(scenario: Scenario, paths_km: np.ndarray, vmax_mps: np.ndarray,
+                  terrain: TerrainSurface | None,
+                  fix: Callable[[int, TerrainSurface, np.ndarray, float],
+                                tuple[np.ndarray, list[str]]]
+                  ) -> tuple[np.ndarray, list[str]]:
+    """fix(i, terrain, path (M, 3), turn radius at vmax) on every UAV's path: (paths,
+    notes naming the UAVs). A path that leaves a DEM's coverage is left as it is, to
+    the verification, which names the point."""
     terrain = terrain_for(scenario) if terrain is None else terrain
     radius = np.array([float(turn_radius_m(v, bank)) for v, bank in
                        zip(vmax_mps, scenario.bank_limits_deg(), strict=True)])
@@ -248,13 +253,21 @@ def pad_paths(scenario: Scenario, paths_km: np.ndarray, want_m: np.ndarray,
     notes = []
     for i, uav in enumerate(scenario.fleet):
         try:
-            fixed, why = lengthen_path(scenario, terrain, out[i], float(want_m[i]),
-                                       float(radius[i]))
+            fixed, why = fix(i, terrain, out[i], float(radius[i]))
         except TerrainCoverageError:
             continue
         out[i] = fixed
         notes.extend(f"{uav.id}: {n}" for n in why)
     return out, notes
+
+
+def pad_paths(scenario: Scenario, paths_km: np.ndarray, want_m: np.ndarray,
+              vmax_mps: np.ndarray, terrain: TerrainSurface | None = None
+              ) -> tuple[np.ndarray, list[str]]:
+    """`lengthen_path` for every UAV whose want_m (U,) exceeds its length."""
+    return _fix_each_uav(scenario, paths_km, vmax_mps, terrain,
+                         lambda i, t, path, radius: lengthen_path(
+                             scenario, t, path, float(want_m[i]), radius))
 
 
 def repair_paths(scenario: Scenario, paths_km: np.ndarray, vmax_mps: np.ndarray,
@@ -262,16 +275,5 @@ def repair_paths(scenario: Scenario, paths_km: np.ndarray, vmax_mps: np.ndarray,
     """Repair every UAV's path, paths_km (U, M, 3): (paths, notes naming the UAVs).
     terrain: the scenario's (terrain_for) if the caller has it. A path that leaves a
     DEM's coverage is left to the verification, which names the point."""
-    terrain = terrain_for(scenario) if terrain is None else terrain
-    radius = np.array([float(turn_radius_m(v, bank)) for v, bank in
-                       zip(vmax_mps, scenario.bank_limits_deg(), strict=True)])
-    out = np.array(paths_km, dtype=np.float64)
-    notes = []
-    for i, uav in enumerate(scenario.fleet):
-        try:
-            fixed, why = repair_path(scenario, terrain, out[i], float(radius[i]))
-        except TerrainCoverageError:
-            continue
-        out[i] = fixed
-        notes.extend(f"{uav.id}: {n}" for n in why)
-    return out, notes
+    return _fix_each_uav(scenario, paths_km, vmax_mps, terrain,
+                         lambda i, t, path, radius: repair_path(scenario, t, path, radius))
