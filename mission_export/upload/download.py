@@ -10,7 +10,9 @@ retry policy (docs/upload.md, "Retries"):
               (the vehicle may have given its side up: MAVSDK answers a request for
               the same item twice, then expects a new transfer from the start)
               the item -> the next one; the last -> our MISSION_ACK, DONE
-    both      an error ack -> MissionAckError (OPERATION_CANCELLED -> LISTING)
+    both      an error ack -> MissionAckError (OPERATION_CANCELLED -> LISTING; in
+              LISTING a generic MAV_MISSION_ERROR, the late answer to a re-sent upload
+              item, is ignored and the list asked again)
               no new item (in this attempt) for stall_timeout_s -> MissionTimeoutError
 
 A duplicated or late item (a seq already received) is ignored.
@@ -155,6 +157,13 @@ class MissionDownload:
         if msg.type == mavlink2.MAV_MISSION_OPERATION_CANCELLED:
             self.state = State.LISTING  # the vehicle gave its side up: ask again
             self.items.clear()
+            self._send_list()
+            return
+        if msg.type == mavlink2.MAV_MISSION_ERROR and self.count is None:
+            # Before any MISSION_COUNT a generic error is the vehicle's late answer to a
+            # re-sent item of the upload just finished (ArduPlane SITL answers a
+            # MISSION_ITEM_INT it no longer expects with MAV_MISSION_ERROR), not to our
+            # MISSION_REQUEST_LIST: keep asking, within the stall timeout.
             self._send_list()
             return
         what = ("MISSION_COUNT" if self.count is None

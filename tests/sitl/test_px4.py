@@ -19,7 +19,7 @@ import pytest
 
 from tests.sitl.ardupilot import arrival_spread_s, fly_fleet, start_for_mission
 from tests.sitl.conftest import plan_scenario, requires
-from tests.sitl.harness import MavLink, run_upload
+from tests.sitl.harness import MavLink, SitlError, run_upload
 from tests.sitl.px4 import (
     Px4Sitl,
     binary_missing,
@@ -90,6 +90,19 @@ def test_upload_and_read_back_three_planes_and_three_quads(sitl_scenario, tmp_pa
     assert slowest < MAX_UPLOAD_S and wall_s < MAX_UPLOAD_S + 2.0, (wall_s, by_name)
 
 
+def fly_px4_fleet(out, sitls):
+    """fly_fleet, where a PX4 SIH vehicle that never finishes its flight is an expected
+    failure with the reason: this SIH build steps its clock without waiting for the
+    controllers, so a flight can stall or wander (docs/calibration.md "PX4 multicopter").
+    Any other error (upload, read-back, an ArduPilot vehicle's flight) still fails."""
+    try:
+        return fly_fleet(out, sitls, sim_timeout_s=400.0, wall_timeout_s=200.0)
+    except SitlError as exc:
+        if "(px4-" in str(exc) and ": flight:" in str(exc):
+            pytest.xfail(f"PX4 SIH flight did not finish: {exc}")
+        raise
+
+
 @pytest.mark.timeout(240)
 @pytest.mark.xfail(raises=AssertionError, strict=False, reason=(
     "PX4 SIH quads miss the 1 s target here: the same mission's arrival moves between "
@@ -105,7 +118,7 @@ def test_three_px4_quads_arrive_together(sitl_scenario, tmp_path, record_propert
     missions = {m["uav_id"]: m for m in plan["missions"]["uavs"]}
     assert len({round(missions[u]["length_m"], -1) for u in ids}) == len(ids)
     with px4_fleet_for_missions("copter", out, ids, speed_factor=FLIGHT_SPEED_FACTOR) as sitls:
-        flights = fly_fleet(out, sitls, sim_timeout_s=400.0, wall_timeout_s=200.0)
+        flights = fly_px4_fleet(out, sitls)
     spread = arrival_spread_s(flights)
     t_star = plan["missions"]["arrival_time_s"]
     record_property("arrival_spread_s", round(spread, 3))
@@ -137,7 +150,7 @@ def test_a_fleet_of_arducopter_and_px4_quads_arrives_together(sitl_scenario, tmp
                 "speed_factor": SPEED_FACTOR}
             sitls[uav] = stack.enter_context(start("copter", wp, **speed))
         wait_started(s for s in sitls.values() if isinstance(s, Px4Sitl))
-        flights = fly_fleet(out, sitls, sim_timeout_s=400.0, wall_timeout_s=200.0)
+        flights = fly_px4_fleet(out, sitls)
     spread = arrival_spread_s(flights)
     t_star = plan["missions"]["arrival_time_s"]
     record_property("arrival_spread_s", round(spread, 3))
