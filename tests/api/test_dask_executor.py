@@ -46,10 +46,11 @@ def test_plans_run_on_the_cluster_with_progress(dask_settings, serve):
     server = serve(dask_settings())
     with httpx.Client(base_url=server.url, timeout=10) as client:
         real = submit(client, small_case1())
-        slow = submit(client, fake_scenario("fake-slow", iterations=100))
+        # long enough to be seen mid-run (100 iterations once finished between two polls)
+        slow = submit(client, fake_scenario("fake-slow", iterations=1500))
         seen = wait_for(client, slow, {"running"},
-                        what=lambda b: 0 < b["progress"]["iteration"] < 100)
-        assert seen["progress"]["total"] == 100
+                        what=lambda b: 0 < b["progress"]["iteration"] < 1500)
+        assert seen["progress"]["total"] == 1500
         body = wait_for(client, real, {"done"})
         assert body["result"]["algorithm"] == "mp-cgwo"
         assert client.get(f"/plan/{real}/missions/uav1.waypoints").status_code == 200
