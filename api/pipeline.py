@@ -164,7 +164,8 @@ def run_pipeline(
     schedule = schedule_missions(draft)  # the one schedule, on the routes the items fly
     missions = finalise_missions(draft, schedule)
     tracks = [m.track for m in missions.missions]
-    verification = check_plan(scenario, tracks, schedule=schedule, profile=draft.profile)
+    verification = check_plan(scenario, tracks, schedule=schedule, profile=draft.profile,
+                              profiles=draft.profiles)
     result = plan_result(scenario, found, schedule, verification)
     fence = fence_for(scenario, tracks)
     files: dict[str, bytes] = {"plan.json": plan_json(result, missions, fence)}

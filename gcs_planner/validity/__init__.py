@@ -1,8 +1,9 @@
 """The one validity checker: "is this plan valid, and why not", one check per concern.
 
-`check_plan(scenario, tracks, *, schedule=None, profile=None) -> FleetVerification` is
-the one entry point: the planner (`gcs_planner.planner.solve`), the pipeline behind
-the command line and the service (`api.pipeline.run_pipeline`) and the tests call it;
+`check_plan(scenario, tracks, *, schedule=None, profile=None, profiles=None)
+-> FleetVerification` is the one entry point: the planner (`gcs_planner.planner.solve`),
+the pipeline behind the command line and the service (`api.pipeline.run_pipeline`) and
+the tests call it;
 `gcs_planner.verification.verify_tracks` is it without a schedule or a profile.
 
 A check is a module of this package (OMPL's validity checker as a list of checks):
@@ -10,8 +11,9 @@ A check is a module of this package (OMPL's validity checker as a list of checks
 - `check(view: PlanView) -> Finding`: the reasons it finds and the figures it measures
   (`Finding.uav` / `Finding.fleet`: fields of `UAVVerification` / `FleetVerification`).
 Modules are found by name (`pkgutil`): adding a check is adding one file here. A check
-that needs the vehicle or the schedule reads `view.profile` / `view.schedule` and
-finds nothing when they are None (hand-made tracks have neither). Modules whose name
+that needs the vehicle or the schedule reads `view.profile_of(uav_id)` / `view.schedule`
+and finds nothing when they are None (hand-made tracks have neither). A fleet may mix
+vehicles (each UAV's `vehicle`): every UAV is checked against its own profile. Modules whose name
 starts with "_" are helpers, not checks. docs/architecture.md, "Adding a constraint".
 """
 
@@ -19,7 +21,7 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import ModuleType
@@ -71,16 +73,25 @@ def _ground_where_known(terrain: TerrainSurface, samples: np.ndarray) -> np.ndar
 
 class PlanView:
     """What every check sees: the scenario, the tracks, and (when known) the schedule
-    they come from and the vehicle profile. Shared work (terrain, samples) is cached."""
+    they come from and the vehicle profiles. Shared work (terrain, samples) is cached.
+
+    profile: one profile for every UAV; profiles: uav id -> its own (a mixed fleet),
+    taking precedence over `profile` for the UAVs it names."""
 
     def __init__(self, scenario: Scenario, tracks: Sequence[FlightTrack], *,
                  schedule: FleetSchedule | None = None,
-                 profile: VehicleProfile | None = None) -> None:
+                 profile: VehicleProfile | None = None,
+                 profiles: Mapping[str, VehicleProfile] | None = None) -> None:
         self.scenario = scenario
         self.tracks = list(tracks)
         self.schedule = schedule
         self.profile = profile
+        self.profiles: dict[str, VehicleProfile] = dict(profiles or {})
         self.fleet: dict[str, UAV] = {u.id: u for u in scenario.fleet}
+
+    def profile_of(self, uav_id: str) -> VehicleProfile | None:
+        """The vehicle profile UAV uav_id is checked against; None: not known."""
+        return self.profiles.get(uav_id, self.profile)
 
     @cached_property
     def terrain(self) -> TerrainSurface:
@@ -150,12 +161,14 @@ def _check_tracks(scenario: Scenario, tracks: Sequence[FlightTrack]) -> None:
 
 def check_plan(scenario: Scenario, tracks: Sequence[FlightTrack], *,
                schedule: FleetSchedule | None = None,
-               profile: VehicleProfile | None = None) -> FleetVerification:
+               profile: VehicleProfile | None = None,
+               profiles: Mapping[str, VehicleProfile] | None = None) -> FleetVerification:
     """Run every check on the tracks the fleet will fly. Every track's uav_id must be a
     UAV of the scenario (ValueError otherwise). feasible is True when no check found a
-    reason."""
+    reason. profile: the vehicle of every UAV; profiles: uav id -> its own vehicle
+    (a mixed fleet), over `profile`."""
     _check_tracks(scenario, tracks)
-    view = PlanView(scenario, tracks, schedule=schedule, profile=profile)
+    view = PlanView(scenario, tracks, schedule=schedule, profile=profile, profiles=profiles)
     reasons: list[str] = []
     per_uav: dict[str, dict[str, Any]] = {
         tr.uav_id: {"uav_id": tr.uav_id, "safe_height_m": view.fleet[tr.uav_id].safe_height_m}

@@ -1,6 +1,7 @@
 """Speed limits: each UAV's commanded speed within the vehicle's limits
 (`VehicleProfile.speed_limits_mps`) and its mean cruise ground speed within the
-scenario's `speed_mps` range. Needs the schedule and the vehicle."""
+scenario's `speed_mps` range. Needs the schedule and the vehicle (each UAV's own: a
+fleet may mix autopilots with different limits)."""
 
 from __future__ import annotations
 
@@ -11,16 +12,19 @@ REL_TOL = 1e-6  # the schedule solves for T* in floating point: vmax may come ou
 
 
 def check(view: PlanView) -> Finding:
-    if view.schedule is None or view.profile is None:
+    if view.schedule is None:
         return Finding()
     finding = Finding()
-    lo, hi = view.profile.speed_limits_mps
     for u in view.schedule.uavs:
+        profile = view.profile_of(u.uav_id)
+        if profile is None:
+            continue
+        lo, hi = profile.speed_limits_mps
         vmin, vmax = view.fleet[u.uav_id].speed_mps
         if not lo * (1 - REL_TOL) <= u.speed_mps <= hi * (1 + REL_TOL):
             finding.reasons.append(
                 f"{u.uav_id}: the commanded speed {u.speed_mps:.2f} m/s is outside the "
-                f"{view.profile.vehicle_type} limits [{lo:g}, {hi:g}] m/s")
+                f"{profile.autopilot} {profile.vehicle_type} limits [{lo:g}, {hi:g}] m/s")
         ground = u.ground_speed_mps
         if not vmin * (1 - REL_TOL) <= ground <= vmax * (1 + REL_TOL):
             finding.reasons.append(

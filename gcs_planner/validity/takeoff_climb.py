@@ -47,6 +47,8 @@ def climb_reasons(terrain: TerrainSurface, tracks: Sequence[FlightTrack]) -> lis
 
 
 def check(view: PlanView) -> Finding:
-    if view.profile is None or view.profile.vehicle_type == "point_mass":
-        return Finding()
-    return Finding(reasons=climb_reasons(view.terrain, view.tracks))
+    def climbs(uav_id: str) -> bool:
+        profile = view.profile_of(uav_id)
+        return profile is not None and profile.vehicle_type != "point_mass"
+    return Finding(reasons=climb_reasons(
+        view.terrain, [t for t in view.tracks if climbs(t.uav_id)]))

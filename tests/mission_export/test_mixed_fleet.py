@@ -10,6 +10,7 @@ import pytest
 
 from gcs_planner.scenario import ScenarioError, VehicleName, parse_scenario
 from gcs_planner.timing import flight_times
+from gcs_planner.validity import check_plan
 from gcs_planner.vehicles import (
     FIXED_WING,
     MULTIROTOR,
@@ -19,6 +20,7 @@ from gcs_planner.vehicles import (
 )
 from mission_export.files import write_mission_files
 from mission_export.missions import build_missions
+from mission_export.missions.sync import draft_missions, finalise_missions, schedule_missions
 from mission_export.qgc_plan import FIRMWARE_TYPES
 from tests.mission_export.hand_paths import hand_paths
 from tests.mission_export.test_missions import multirotor_scenario, scenario
@@ -101,3 +103,40 @@ def test_a_wrong_vehicle_is_refused_naming_the_field(vehicle, mission, match):
     data["mission"] = {**data["mission"], **mission}
     with pytest.raises(ScenarioError, match=match):
         parse_scenario(data)
+
+
+def test_the_checker_holds_each_uav_to_its_own_vehicle():
+    """check_plan with per-UAV profiles: a speed an ArduPlane may fly is refused for
+    the UAV named a PX4 plane (FW_AIRSPD_MAX 20 m/s), and only for it."""
+    data = scenario("paper-case1").model_dump(mode="json")
+    for uav in data["fleet"]:
+        uav["speed_mps"] = [22.0, 26.0]  # the ArduPlane SITL's cruise range
+    sc = parse_scenario(data)
+    draft = draft_missions(sc, hand_paths(sc, stations=3))
+    schedule = schedule_missions(draft)
+    tracks = [m.track for m in finalise_missions(draft, schedule).missions]
+    as_planned = check_plan(sc, tracks, schedule=schedule, profile=draft.profile,
+                            profiles=draft.profiles)
+    assert as_planned.feasible, as_planned.reasons
+    mixed = check_plan(sc, tracks, schedule=schedule, profile=draft.profile,
+                       profiles={**draft.profiles, "uav2": PX4_FIXED_WING})
+    speed = [r for r in mixed.reasons if "commanded speed" in r]
+    assert len(speed) == 1 and speed[0].startswith("uav2: ")
+    assert "px4 fixed_wing limits [10, 20] m/s" in speed[0]
+
+
+def test_the_pipeline_checks_a_mixed_fleet_by_each_uavs_profile(monkeypatch):
+    import api.pipeline
+
+    seen = {}
+    real = api.pipeline.check_plan
+
+    def spy(*args, **kwargs):
+        seen.update(kwargs.get("profiles") or {})
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(api.pipeline, "check_plan", spy)
+    sc = with_vehicles(multirotor_scenario(), ["px4-quad", "arducopter", None], [5.0, 11.0])
+    out = api.pipeline.run_pipeline(sc, plot=False)
+    assert seen == {"a": PX4_MULTIROTOR, "b": MULTIROTOR, "c": MULTIROTOR}
+    assert out.result.verification.feasible, out.result.verification.reasons
