@@ -30,6 +30,7 @@ import numpy as np
 
 from gcs_planner.result import FlightTrack
 from gcs_planner.timing import FlightTimes, arrival_window, flight_times, speed_for_arrival
+from gcs_planner.turns import hold_radius_m
 from gcs_planner.vehicles import VehicleProfile
 from gcs_planner.wind import Wind
 
@@ -85,8 +86,10 @@ class UAVSchedule:
 
     speed_mps: the commanded speed (airspeed or ground speed, per the profile's
     speed_type). ratio: mean cruise ground speed / command. hold_s: seconds held at
-    the end of the climb (0 when the windows meet). route: with that hold and the
-    acceptance radius in it. times: the timing model on `route` at `speed_mps`.
+    the end of the climb (0 when the windows meet). hold_radius_m: the circle a fixed
+    wing holds on there (`turns.hold_radius_m` at its true airspeed and the wind; 0
+    without a hold, or for a vehicle that holds on the spot). route: with that hold and
+    the acceptance radius in it. times: the timing model on `route` at `speed_mps`.
     """
 
     uav_id: str
@@ -98,6 +101,7 @@ class UAVSchedule:
     final_ground_speed_mps: float
     route: Route
     times: FlightTimes
+    hold_radius_m: float = 0.0
 
     @property
     def arrival_s(self) -> float:
@@ -242,8 +246,21 @@ def _schedule(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, tuple[
             uav_id=uid, speed_mps=speed, ratio=ratios[uid], time_window_s=windows[uid],
             hold_s=hold_s, acceptance_radius_m=radii[uid],
             final_ground_speed_mps=float(times.ground_speed_mps[-1]), route=route,
-            times=times))
+            times=times, hold_radius_m=_hold_radius(r, hold_s, speed, profile, alt0, wind)))
     return FleetSchedule(t_star=t_star, common_window_s=common, uavs=tuple(uavs), gap=gap)
+
+
+def _hold_radius(route: Route, hold_s: float, speed_mps: float, profile: VehicleProfile,
+                 alt0: float, wind: Wind | None) -> float:
+    """The circle of a hold at the end of `route`'s climb, flown at the command
+    speed_mps (its true airspeed at the hold's altitude): `turns.hold_radius_m`."""
+    if hold_s <= 0.0:
+        return 0.0
+    at = route.points_km[route.checked_from_index] if route.hold_point_km is None \
+        else route.hold_point_km
+    tas = speed_mps * float(profile.tas_ratio_at(alt0 + float(at[2])))
+    return hold_radius_m(tas, profile.bank_limit_deg, profile.loiter_radius_m,
+                         0.0 if wind is None else wind.speed_mps)
 
 
 def with_hold(route: Route, hold_s: float) -> Route:

@@ -108,3 +108,22 @@ def polyline_corners(points_km: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
     tan_half, half = corner_tangents(d[keep, 0], d[keep, 1], g[keep])
     # the vertex of the corner between kept legs i and j is where leg j starts
     return keep[1:], tan_half, half
+
+
+# A hold's circle is this much wider than the tightest turn at its fastest ground speed:
+# the autopilot's circle controller needs bank in hand to correct (docs/missions.md
+# "Holds").
+HOLD_RADIUS_MARGIN = 1.2
+
+
+def hold_radius_m(true_airspeed_mps: float, bank_deg: float | None, default_radius_m: float,
+                  wind_mps: float = 0.0) -> float:
+    """The radius (m, whole metres) a hold circle is flown on: the vehicle's default
+    (its loiter radius), or HOLD_RADIUS_MARGIN x the tightest turn at the circle's
+    fastest ground speed (true airspeed + wind: downwind a circle fixed over the ground
+    needs the bank of that speed), whichever is larger. 0 for a vehicle without a bank
+    limit (a multirotor holds on the spot)."""
+    if bank_deg is None:
+        return float(default_radius_m)
+    need = HOLD_RADIUS_MARGIN * float(turn_radius_m(true_airspeed_mps + wind_mps, bank_deg))
+    return float(max(default_radius_m, math.ceil(need)))

@@ -33,3 +33,22 @@ def sample_track(points_km: np.ndarray, spacing_m: float = SAMPLE_SPACING_M
 
 def fmt_point(p: np.ndarray) -> str:
     return f"[{p[0]:.3f} km, {p[1]:.3f} km, {p[2]:.1f} m]"
+
+
+def positions_m(points_km: np.ndarray, times_s: np.ndarray, at_s: np.ndarray) -> np.ndarray:
+    """Where a UAV flying points_km (M, 3) at times_s (M,) is at times at_s (T,): (T, 3) m."""
+    pts = to_metres(np.asarray(points_km))
+    t = np.asarray(times_s, dtype=np.float64)
+    return np.stack([np.interp(at_s, t, pts[:, i]) for i in range(3)], axis=1)
+
+
+def max_speed_mps(points_km: np.ndarray, times_s: np.ndarray) -> float:
+    """The fastest segment of a timed polyline (m/s; 0 for a point)."""
+    pts = to_metres(np.asarray(points_km))
+    if len(pts) < 2:
+        return 0.0
+    dist = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    dt = np.diff(np.asarray(times_s, dtype=np.float64))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        speed = np.where(dt > 0.0, dist / dt, 0.0)
+    return float(speed.max())

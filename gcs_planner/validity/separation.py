@@ -13,7 +13,7 @@ import numpy as np
 from gcs_planner.pair_bounds import separation_lower_bounds
 from gcs_planner.result import FlightTrack
 from gcs_planner.validity import Finding, PlanView
-from gcs_planner.validity._geometry import to_metres
+from gcs_planner.validity._geometry import max_speed_mps, positions_m, to_metres
 
 ORDER = 50
 # Time-grid pieces short enough that the shared-target exemption (judged at each
@@ -22,20 +22,11 @@ SEPARATION_STEP_M = 50.0
 
 
 def _positions_m(track: FlightTrack, times: np.ndarray) -> np.ndarray:
-    pts = to_metres(np.asarray(track.points_km))
-    t = np.asarray(track.times_s, dtype=np.float64)
-    return np.stack([np.interp(times, t, pts[:, i]) for i in range(3)], axis=1)
+    return positions_m(track.points_km, track.times_s, times)
 
 
 def _max_speed_mps(track: FlightTrack) -> float:
-    pts = to_metres(np.asarray(track.points_km))
-    if len(pts) < 2:
-        return 0.0
-    dist = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    dt = np.diff(np.asarray(track.times_s, dtype=np.float64))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        speed = np.where(dt > 0.0, dist / dt, 0.0)
-    return float(speed.max())
+    return max_speed_mps(track.points_km, track.times_s)
 
 
 def pair_separation(a: FlightTrack, b: FlightTrack, shared_radius_m: float

@@ -191,15 +191,23 @@ def geometry_items(ctx: BuildContext, uav: UAV, pts: np.ndarray
 
 
 def finalise_items(items: list[MissionItemInt], speed_mps: float, loiter_s: float,
-              loiter_radius_m: float, acceptance_radius_m: float) -> list[MissionItemInt]:
-    """Set the speed and the target's acceptance radius; insert the hold after
-    DO_CHANGE_SPEED, at the end of the climb."""
+                   loiter_radius_m: float, acceptance_radius_m: float,
+                   end_loiter_radius_m: float | None = None) -> list[MissionItemInt]:
+    """Set the speed and the target's acceptance radius; insert the hold (on a circle
+    of loiter_radius_m) after DO_CHANGE_SPEED, at the end of the climb; a final
+    NAV_LOITER_UNLIM circles on end_loiter_radius_m (None: as drafted)."""
     target = max(k for k, it in enumerate(items) if it.command == CMD_NAV_WAYPOINT)
     t = items[target]
     items = list(items)
     items[target] = MissionItemInt(seq=t.seq, frame=t.frame, command=t.command,
                                    param1=t.param1, param2=float(acceptance_radius_m),
                                    param3=t.param3, param4=t.param4, x=t.x, y=t.y, z=t.z)
+    last = items[-1]
+    if end_loiter_radius_m is not None and last.command == CMD_NAV_LOITER_UNLIM:
+        items[-1] = MissionItemInt(seq=last.seq, frame=last.frame, command=last.command,
+                                   param1=last.param1, param2=last.param2,
+                                   param3=float(end_loiter_radius_m), param4=last.param4,
+                                   x=last.x, y=last.y, z=last.z)
     out = list(items[:2])
     change = items[2]
     out.append(MissionItemInt(seq=2, frame=change.frame, command=change.command,

@@ -11,7 +11,8 @@ import numpy as np
 
 from gcs_planner.result import PlanResult, Point3
 from gcs_planner.scenario import UAV, Scenario
-from gcs_planner.schedule import FleetSchedule, schedule_fleet
+from gcs_planner.schedule import FleetSchedule, UAVSchedule, schedule_fleet
+from gcs_planner.turns import hold_radius_m
 from gcs_planner.vehicles import VehicleProfile, uav_profile
 from gcs_planner.wind import Wind, air_speed_for_ground, wind_components, wind_of
 from mission_export.items import (
@@ -153,6 +154,16 @@ def flyable_speed_range(uav: UAV, p: VehicleProfile) -> tuple[float, float]:
     return vmin, top
 
 
+def _end_loiter_radius(scenario: Scenario, d: DraftUAV, s: UAVSchedule,
+                       wind: Wind | None) -> float:
+    """The radius of the circle flown at the target after arrival (end action
+    "loiter"): as a hold's (`turns.hold_radius_m`), at the speed the UAV arrives with."""
+    target = d.route.points_km[-1]
+    tas = s.speed_mps * float(d.profile.tas_ratio_at(scenario.origin.alt_amsl_m + target[2]))
+    return hold_radius_m(tas, d.profile.bank_limit_deg, d.profile.loiter_radius_m,
+                         0.0 if wind is None else wind.speed_mps)
+
+
 def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSet:
     """Write `schedule` (speeds, holds, acceptance radii) into the draft's items; every
     figure of the result (arrivals, spread, length, track) is recomputed from the
@@ -185,8 +196,8 @@ def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSe
     for d in draft.uavs:
         uid = d.uav.id
         s, p = schedule.uav(uid), d.profile
-        final = finalise_items(d.items, s.speed_mps, s.hold_s, p.loiter_radius_m,
-                               s.acceptance_radius_m)
+        final = finalise_items(d.items, s.speed_mps, s.hold_s, s.hold_radius_m,
+                               s.acceptance_radius_m, _end_loiter_radius(scenario, d, s, wind))
         track, times = track_from_items(scenario, uid, final, p, _xy_cache=draft.xy_cache)
         missions.append(UAVMission(
             uav_id=uid, items=final, speed_mps=s.speed_mps,
@@ -197,8 +208,8 @@ def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSe
             home_alt_amsl_m=final[0].z, autopilot=p.autopilot))
 
     arrivals = [m.arrival_s for m in missions]
-    residual = max(d.profile.residual_s + (d.profile.loiter_radius_m / m.ground_speed_mps
-                                           if m.loiter_s > 0 else 0.0)
+    residual = max(d.profile.residual_s + (schedule.uav(m.uav_id).hold_radius_m
+                                           / m.ground_speed_mps if m.loiter_s > 0 else 0.0)
                    for d, m in zip(draft.uavs, missions, strict=True))
     return MissionSet(
         missions=missions, arrival_time_s=schedule.t_star,
