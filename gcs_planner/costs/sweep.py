@@ -39,6 +39,8 @@ BAND_WIDE = 2.0
 # Grid sizes: sweep cells per block at most, all cells per reference box at most.
 CELLS_PER_BLOCK = 4096
 MAX_CELLS_PER_REF = 64
+# Candidate-box tests per block of the pack check (memory bound).
+PACK_TESTS = 1 << 18
 
 
 def _padded(track: np.ndarray, chunk: int) -> tuple[np.ndarray, int]:
@@ -66,11 +68,11 @@ def _chunk_boxes(track: np.ndarray, chunk: int, motion: np.ndarray
     moves by motion[:, c] (3, C) over chunk c, its origin at the chunk's middle moment:
     a point at local fraction t of its chunk is shifted by (0.5 - t) * motion."""
     if chunk == 1:  # one piece a box: the box of its two ends (no reduction)
-        pts = track.transpose(0, 2, 1)  # (3, P+1, R)
+        pts = track.transpose(0, 2, 1).copy()  # (3, P+1, R), contiguous: so are the boxes
         half = 0.5 * motion[:, :, None]
         a = pts[:, :-1] + half
         b = pts[:, 1:] - half
-        return np.minimum(a, b), np.maximum(a, b)
+        return np.minimum(a, b), np.maximum(a, b, out=b)
     track, c = _padded(track, chunk)
     r = track.shape[1]
     pts = track[..., :-1].reshape(3, r, c, chunk).transpose(0, 2, 1, 3)  # (3, C, R, chunk)
@@ -224,6 +226,56 @@ def swept_pairs(cand_lo: np.ndarray, cand_hi: np.ndarray, cand_group: np.ndarray
     return query % r, ref_box % q, query // r
 
 
+def _pairs_by_pack(cand_lo: np.ndarray, cand_hi: np.ndarray, ref_lo: np.ndarray,
+                   ref_hi: np.ndarray, u: int, n: int, reach: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`swept_pairs` of candidates against one reference per UAV, a UAV's N candidates
+    (its pack) taken together: cand_lo, cand_hi (3, C, U*N), ref_lo, ref_hi (3, C, U).
+
+    The sweep runs on the packs' boxes (the union of a pack's boxes, per chunk: U
+    queries a chunk instead of U*N); each (pack, reference, chunk) it finds is then
+    checked for the pack's N candidates at once, on contiguous rows (no gather per
+    candidate). The same pairs as `swept_pairs` on the candidates themselves.
+    """
+    _, c, _ = cand_lo.shape
+    reach_t = reach + 1e-6
+    by_pack_lo = cand_lo.reshape(3, c * u, n)  # row chunk * U + i: pack i in chunk
+    by_pack_hi = cand_hi.reshape(3, c * u, n)
+    uavs = np.arange(u)
+    none = np.zeros(u, dtype=np.intp)
+    pi, pj, pk = swept_pairs(by_pack_lo.min(axis=2).reshape(3, c, u),
+                             by_pack_hi.max(axis=2).reshape(3, c, u), none, uavs,
+                             ref_lo, ref_hi, none, uavs, 1, reach)
+    if pi.size == 0:
+        return pi, pj, pk
+    pack = pk * u + pi
+    ref_box = pk * u + pj
+    flat_lo = ref_lo.reshape(3, c * u)
+    flat_hi = ref_hi.reshape(3, c * u)
+    found_t, found_m = [], []
+    step = max(1, PACK_TESTS // n)  # bounded memory: PACK_TESTS candidate tests a block
+    for start in range(0, pack.size, step):
+        rows = pack[start:start + step]
+        boxes = ref_box[start:start + step]
+        ok = None
+        for ax in (1, 0, 2):
+            near = by_pack_lo[ax].take(rows, axis=0)
+            near -= flat_hi[ax].take(boxes)[:, None]
+            far = by_pack_hi[ax].take(rows, axis=0)
+            np.subtract(flat_lo[ax].take(boxes)[:, None], far, out=far)
+            np.maximum(near, far, out=near)  # the gap between the boxes on this axis
+            if ok is None:
+                ok = near < reach_t
+            else:
+                ok &= near < reach_t
+        t, m = ok.nonzero()
+        found_t.append(t + start)
+        found_m.append(m)
+    t = np.concatenate(found_t)
+    m = np.concatenate(found_m)
+    return pi.take(t) * n + m, pj.take(t), pk.take(t)
+
+
 def separation_swept(track: np.ndarray, near_end: np.ndarray, ref_track: np.ndarray,
                      ref_near_end: np.ndarray, shares_target: np.ndarray,
                      min_separation_m: float, *, fleet_columns: bool = False,
@@ -258,8 +310,11 @@ def separation_swept(track: np.ndarray, near_end: np.ndarray, ref_track: np.ndar
     motion = fleet_motion(ref, chunk)
     c_lo, c_hi = _chunk_boxes(cand, chunk, motion)
     r_lo, r_hi = _chunk_boxes(ref, chunk, motion)
-    i, j, k = swept_pairs(c_lo, c_hi, cand_group, cand_uav, r_lo, r_hi, ref_group, ref_uav,
-                          groups, reach)
+    if fleet_columns:
+        i, j, k = swept_pairs(c_lo, c_hi, cand_group, cand_uav, r_lo, r_hi, ref_group,
+                              ref_uav, groups, reach)
+    else:
+        i, j, k = _pairs_by_pack(c_lo, c_hi, r_lo, r_hi, u, n, reach)
     if i.size == 0:
         return out
     # The pieces of each pair's chunk (the last chunk may have fewer), as flat
