@@ -13,16 +13,25 @@ moment does not depend on the frame, but a fleet flying one way at one speed, se
 from that frame, sweeps boxes of its deviations from the common motion, not of the
 whole chunk's flight (a 3 km piece along the lanes becomes a box tens of m long).
 
-Per chunk the reference boxes are sorted along the horizontal axis that separates
-them best (their spread over their widths); each candidate box finds the references
-within D on that axis with two binary searches (a reference's box is at most the
-widest box long), pairs of a UAV with itself are dropped before any coordinate is
-read, then the sweep axis' far side and the other two axes are checked, each on the
-pairs left by the one before (the most selective first). Only the pieces of the pairs
-left are scored, with the closed form of `separation_cost` on the tracks themselves
-(not the moving frame), so the values are those of `separation_cost` (tested), and the
-work grows with the pairs that are near each other at the same time, not with the
-square of the fleet.
+Finding the boxes within D (`swept_pairs`): per chunk a uniform grid over the two
+horizontal axes. Along the `sweep` axis (the one on which the reference boxes are the
+most apart for their widths) a reference sits in the cell of its low side; along the
+other, the `band` axis, in every band its box reaches, widened by D and by a
+candidate's usual width. A candidate box looks in one band and in the run of sweep
+cells its box reaches (widened by D and the widest reference): a contiguous run of the
+references sorted by cell, found by two look-ups (no search), holding every reference
+that may be within D once; its own UAV's reference is skipped in the run, then the
+boxes are compared axis by axis.
+
+Against one reference per UAV (the alphas, the optimizers' hot loop: `_pairs_by_pack`)
+the grid runs on the packs instead, one box per UAV's N candidates and piece (the
+union of their boxes: U queries a piece, not U*N), and each (pack, reference, piece)
+found is checked for the pack's N candidates at once, on contiguous arrays.
+
+Only the pieces of the pairs left are scored, with the closed form of
+`separation_cost` on the tracks themselves (not the moving frame), so the values are
+those of `separation_cost` (tested), and the work grows with the pairs that are near
+each other at the same time, not with the square of the fleet.
 """
 
 from __future__ import annotations
@@ -39,6 +48,9 @@ BAND_WIDE = 2.0
 # Grid sizes: sweep cells per block at most, all cells per reference box at most.
 CELLS_PER_BLOCK = 4096
 MAX_CELLS_PER_REF = 64
+# Box comparisons use a reach this much wider: rounding in the moving frame must never
+# drop a pair that costs (the pairs kept get the exact closed form).
+REACH_SLACK_M = 1e-6
 # Candidate-box tests per block of the pack check (memory bound).
 PACK_TESTS = 1 << 18
 
@@ -111,14 +123,13 @@ def swept_pairs(cand_lo: np.ndarray, cand_hi: np.ndarray, cand_group: np.ndarray
     its box reaches, widened by D and the widest reference box: one contiguous run of
     references sorted by cell, found with two look-ups (no search), that holds every
     reference that may be within D, each once. Its own UAV's reference is skipped in
-    the run (one position per block), then the boxes are compared axis by axis.
+    the run (by its position, when a UAV has one reference; else dropped by id), then
+    the boxes are compared axis by axis.
     """
     _, c, r = cand_lo.shape
     q = ref_lo.shape[2]
     chunks = np.arange(c)
-    # Comparisons use a reach a micrometre wider: rounding in the moving frame must
-    # never drop a pair that costs (the pairs kept get the exact closed form).
-    reach_t = reach + 1e-6
+    reach_t = reach + REACH_SLACK_M
     widths = ref_hi[:2] - ref_lo[:2]  # (2, C, Q)
     spread = ref_hi[:2].max(axis=2) - ref_lo[:2].min(axis=2)
     covered = 2.0 * widths.mean(axis=2) + 2.0 * reach + widths.max(axis=2)
@@ -170,9 +181,9 @@ def swept_pairs(cand_lo: np.ndarray, cand_hi: np.ndarray, cand_group: np.ndarray
     entry_chunk = box_chunk.take(box)
     entry_cell = box_base.take(box) + entry_band * cells.take(entry_chunk)
     order = np.argsort(entry_cell, kind="stable")
-    sorted_cell = entry_cell[order]
     sorted_box = box[order]
-    starts = np.searchsorted(sorted_cell, np.arange(groups * per_group + 1), "left")
+    starts = np.zeros(groups * per_group + 1, dtype=np.intp)
+    np.cumsum(np.bincount(entry_cell, minlength=groups * per_group), out=starts[1:])
     # Queries: a candidate box's band and run of sweep cells.
     q_band = _floor_cells(cb_lo, band0, inv_band)
     nowhere = (q_band < 0) | (q_band >= (bands - 1)[:, None])
@@ -191,7 +202,8 @@ def swept_pairs(cand_lo: np.ndarray, cand_hi: np.ndarray, cand_group: np.ndarray
     first = starts.take(base + run_lo)
     last = starts.take(base + run_hi + 1)
     last[nowhere] = first[nowhere]
-    hole = groups == 1
+    # One reference per UAV (the alphas): its own is skipped by position.
+    hole = groups == 1 and int(np.bincount(ref_uav).max()) == 1
     if hole:
         # Each block's entry of each UAV (at most one: a reference is in a band once).
         block_of = np.concatenate([[0], np.cumsum(bands)[:-1]])
@@ -226,54 +238,68 @@ def swept_pairs(cand_lo: np.ndarray, cand_hi: np.ndarray, cand_group: np.ndarray
     return query % r, ref_box % q, query // r
 
 
-def _pairs_by_pack(cand_lo: np.ndarray, cand_hi: np.ndarray, ref_lo: np.ndarray,
-                   ref_hi: np.ndarray, u: int, n: int, reach: float
+def _pairs_by_pack(track: np.ndarray, motion: np.ndarray, ref_lo: np.ndarray,
+                   ref_hi: np.ndarray, reach: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """`swept_pairs` of candidates against one reference per UAV, a UAV's N candidates
-    (its pack) taken together: cand_lo, cand_hi (3, C, U*N), ref_lo, ref_hi (3, C, U).
+    """`swept_pairs` of candidates against one reference per UAV, a piece a box, a
+    UAV's N candidates (its pack) taken together: track (3, U, N, P+1) the candidates,
+    motion (3, P) the frame's, ref_lo, ref_hi (3, P, U) the references' boxes.
 
-    The sweep runs on the packs' boxes (the union of a pack's boxes, per chunk: U
-    queries a chunk instead of U*N); each (pack, reference, chunk) it finds is then
-    checked for the pack's N candidates at once, on contiguous rows (no gather per
-    candidate). The same pairs as `swept_pairs` on the candidates themselves.
+    The sweep runs on the packs' boxes (per piece, the union of a pack's boxes: U
+    queries a piece instead of U*N); each (pack, reference, piece) it finds is then
+    checked for the pack's N candidates at once on the two horizontal axes, on
+    contiguous rows of the piece's end points (the heights, almost never D apart within
+    a pack, are left to the closed form). The same pairs as `swept_pairs` on the
+    candidates' boxes, but for some the heights would have dropped.
     """
-    _, c, _ = cand_lo.shape
-    reach_t = reach + 1e-6
-    by_pack_lo = cand_lo.reshape(3, c * u, n)  # row chunk * U + i: pack i in chunk
-    by_pack_hi = cand_hi.reshape(3, c * u, n)
+    _, u, n, m = track.shape
+    reach_t = reach + REACH_SLACK_M
+    # (3, N, (P+1)*U): candidate n of every pack at every point, point-major; the
+    # per-triple figures broadcast along the long axis (numpy is slow along a short one).
+    pts = track.transpose(0, 2, 3, 1).copy().reshape(3, n, m * u)
+    half = 0.5 * motion  # (3, P)
+    # A pack's box: the shift is the same for all its candidates, so the extremes of
+    # the shifted ends are the shifted extremes of the ends.
+    low = pts.min(axis=1).reshape(3, m, u)
+    high = pts.max(axis=1).reshape(3, m, u)
+    pack_lo = np.minimum(low[:, :-1] + half[:, :, None], low[:, 1:] - half[:, :, None])
+    pack_hi = np.maximum(high[:, :-1] + half[:, :, None], high[:, 1:] - half[:, :, None])
     uavs = np.arange(u)
     none = np.zeros(u, dtype=np.intp)
-    pi, pj, pk = swept_pairs(by_pack_lo.min(axis=2).reshape(3, c, u),
-                             by_pack_hi.max(axis=2).reshape(3, c, u), none, uavs,
-                             ref_lo, ref_hi, none, uavs, 1, reach)
+    pi, pj, pk = swept_pairs(pack_lo, pack_hi, none, uavs, ref_lo, ref_hi, none, uavs, 1,
+                             reach)
     if pi.size == 0:
         return pi, pj, pk
-    pack = pk * u + pi
+    start_col = pk * u + pi  # column of the pack's points at the piece's start
     ref_box = pk * u + pj
-    flat_lo = ref_lo.reshape(3, c * u)
-    flat_hi = ref_hi.reshape(3, c * u)
     found_t, found_m = [], []
     step = max(1, PACK_TESTS // n)  # bounded memory: PACK_TESTS candidate tests a block
-    for start in range(0, pack.size, step):
-        rows = pack[start:start + step]
-        boxes = ref_box[start:start + step]
+    for first in range(0, pi.size, step):
+        cols = start_col[first:first + step]
+        boxes = ref_box[first:first + step]
         ok = None
-        for ax in (1, 0, 2):
-            near = by_pack_lo[ax].take(rows, axis=0)
-            near -= flat_hi[ax].take(boxes)[:, None]
-            far = by_pack_hi[ax].take(rows, axis=0)
-            np.subtract(flat_lo[ax].take(boxes)[:, None], far, out=far)
-            np.maximum(near, far, out=near)  # the gap between the boxes on this axis
+        for ax in (0, 1):
+            # The piece from a + s to b - s (a, b its ends, s the frame's shift)
+            # reaches within D of the reference's [lo, hi]: the shift goes into the
+            # per-triple thresholds (T,), compared along the long axis.
+            shift = half[ax].take(pk[first:first + step])
+            lo = ref_lo[ax].reshape(-1).take(boxes) - reach_t
+            hi = ref_hi[ax].reshape(-1).take(boxes) + reach_t
+            a = pts[ax].take(cols, axis=1)  # (N, T)
+            b = pts[ax].take(cols + u, axis=1)
+            hit = (a > lo - shift) | (b > lo + shift)
+            hit &= (a < hi - shift) | (b < hi + shift)
             if ok is None:
-                ok = near < reach_t
+                ok = hit
             else:
-                ok &= near < reach_t
-        t, m = ok.nonzero()
-        found_t.append(t + start)
-        found_m.append(m)
+                ok &= hit
+        found = np.flatnonzero(ok)
+        k, t = np.divmod(found, ok.shape[1])
+        found_t.append(t + first)
+        found_m.append(k)
     t = np.concatenate(found_t)
-    m = np.concatenate(found_m)
-    return pi.take(t) * n + m, pj.take(t), pk.take(t)
+    k = np.concatenate(found_m)
+    return pi.take(t) * n + k, pj.take(t), pk.take(t)
 
 
 def separation_swept(track: np.ndarray, near_end: np.ndarray, ref_track: np.ndarray,
@@ -308,13 +334,13 @@ def separation_swept(track: np.ndarray, near_end: np.ndarray, ref_track: np.ndar
         ref_group, groups = np.zeros(u, dtype=np.intp), 1
     ref_uav = np.arange(ref.shape[1]) % u
     motion = fleet_motion(ref, chunk)
-    c_lo, c_hi = _chunk_boxes(cand, chunk, motion)
     r_lo, r_hi = _chunk_boxes(ref, chunk, motion)
-    if fleet_columns:
+    if fleet_columns or chunk != 1:
+        c_lo, c_hi = _chunk_boxes(cand, chunk, motion)
         i, j, k = swept_pairs(c_lo, c_hi, cand_group, cand_uav, r_lo, r_hi, ref_group,
                               ref_uav, groups, reach)
     else:
-        i, j, k = _pairs_by_pack(c_lo, c_hi, r_lo, r_hi, u, n, reach)
+        i, j, k = _pairs_by_pack(track, motion, r_lo, r_hi, reach)
     if i.size == 0:
         return out
     # The pieces of each pair's chunk (the last chunk may have fewer), as flat

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gcs_planner.costs.coop import separation_cost
-from gcs_planner.costs.sweep import separation_swept
+from gcs_planner.costs.sweep import separation_swept, swept_pairs
 
 
 def _traffic(u: int, n: int, p: int, seed: int):
@@ -24,7 +24,8 @@ def _traffic(u: int, n: int, p: int, seed: int):
 
 
 @pytest.mark.parametrize("u,n,p,chunk,seed", [(12, 5, 32, 3, 1), (30, 4, 33, 4, 2),
-                                              (7, 6, 10, 1, 3), (20, 3, 48, 5, 4)])
+                                              (7, 6, 10, 1, 3), (20, 3, 48, 5, 4),
+                                              (40, 9, 33, 1, 8), (9, 25, 12, 1, 9)])
 def test_swept_equals_dense_against_references(u, n, p, chunk, seed):
     rng, ref, track, near, shares = _traffic(u, n, p, seed)
     ref_near = rng.random((u, p)) < 0.2
@@ -43,6 +44,69 @@ def test_swept_equals_dense_within_fleet_columns(u, n, p, chunk, seed):
                              chunk=chunk)
     assert (dense > 0).sum() >= u // 2
     np.testing.assert_allclose(swept, dense, rtol=1e-12, atol=1e-12)
+
+
+def _formation(u: int, n: int, p: int, seed: int, against: int = 0):
+    """U UAVs on parallel lanes 200 m apart flying east at one speed (the first
+    `against` of them west), candidates scattered around their lane: the moving frame
+    shrinks the pieces to the scatter, a fixed frame would not."""
+    rng = np.random.default_rng(seed)
+    s = np.linspace(0.0, 1.0, p + 1)
+    x = np.broadcast_to(60_000.0 * s, (u, p + 1)).copy()
+    x[:against] = x[:against, ::-1]
+    base = np.stack([x, np.broadcast_to(200.0 * np.arange(u)[:, None], (u, p + 1)),
+                     np.full((u, p + 1), 300.0)])
+    track = base[:, :, None] + rng.normal(0, 120, (3, u, n, p + 1)) * [[[[1.0]]], [[[1.0]]],
+                                                                        [[[0.2]]]]
+    near = rng.random((u, n, p)) < 0.1
+    shares = np.zeros((u, u), dtype=bool)
+    return base, track, near, shares, rng.random((u, p)) < 0.1
+
+
+@pytest.mark.parametrize("against", [0, 3])
+def test_swept_equals_dense_in_formation(against):
+    ref, track, near, shares, ref_near = _formation(24, 10, 33, 12, against)
+    dense = separation_cost(track, near, ref[:, None, None], ref_near[None, None], shares, 100.0)
+    swept = separation_swept(track, near, ref, ref_near, shares, 100.0)
+    assert (dense > 0).sum() >= 24  # neighbours 200 m apart: many pieces within D
+    np.testing.assert_allclose(swept, dense, rtol=1e-12, atol=1e-12)
+    columns = separation_swept(track, near, None, None, shares, 100.0, fleet_columns=True)
+    np.testing.assert_allclose(
+        columns, separation_cost(track, near, track.transpose(0, 2, 1, 3)[:, None],
+                                 near.transpose(1, 0, 2)[None], shares, 100.0),
+        rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("groups,seed", [(1, 20), (3, 21), (1, 22)])
+def test_swept_pairs_are_exactly_the_boxes_within_reach(groups, seed):
+    """The grid finds every pair of boxes closer than D on all axes, each once, and
+    no other (a UAV never with itself); wide and degenerate boxes included."""
+    rng = np.random.default_rng(seed)
+    c, r, q, u, reach = 5, 300, 60, 20, 150.0
+    centre = rng.uniform(0, 8_000, (3, c, r))
+    size = rng.exponential(150.0, (3, c, r)) * (rng.random((1, c, r)) < 0.9)
+    size[:, :, :5] = 4_000.0  # a few very wide boxes
+    cand_lo, cand_hi = centre - size, centre + size
+    rcentre = rng.uniform(0, 8_000, (3, c, q))
+    rsize = rng.exponential(300.0, (3, c, q))
+    rsize[:, 0, :] = 0.0  # points
+    ref_lo, ref_hi = rcentre - rsize, rcentre + rsize
+    cand_group = rng.integers(0, groups, r)
+    ref_group = np.sort(rng.integers(0, groups, q))
+    cand_uav, ref_uav = rng.integers(0, u, r), rng.integers(0, u, q)
+    if groups == 1:
+        ref_uav = np.arange(q) % u  # one reference per UAV and more
+    i, j, k = swept_pairs(cand_lo, cand_hi, cand_group, cand_uav, ref_lo, ref_hi, ref_group,
+                          ref_uav, groups, reach)
+    gap = np.maximum(cand_lo[:, :, :, None] - ref_hi[:, :, None, :],
+                     ref_lo[:, :, None, :] - cand_hi[:, :, :, None]).max(axis=0)  # (C, R, Q)
+    want = ((gap < reach) & (cand_group[:, None] == ref_group[None, :])
+            & (cand_uav[:, None] != ref_uav[None, :]))
+    kk, ii, jj = want.nonzero()
+    found = sorted(zip(k.tolist(), i.tolist(), j.tolist(), strict=True))
+    assert len(found) == len(set(found))  # each pair once
+    assert found == sorted(zip(kk.tolist(), ii.tolist(), jj.tolist(), strict=True))
+    assert len(found) > 100
 
 
 def test_far_apart_fleets_cost_nothing_and_one_uav_is_free():
