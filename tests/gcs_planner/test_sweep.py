@@ -181,3 +181,24 @@ def test_bundled_50_uav_scenario_plans_with_the_swept_term():
                              obj.min_separation_m, fleet_columns=True)
     assert dense.sum() > 0
     np.testing.assert_allclose(swept, dense, rtol=1e-12, atol=1e-12)
+
+
+def test_pair_bounds_see_a_trail_at_its_spacing():
+    """UAVs in trail on one line, 300 m apart at one speed: boxes of a fixed frame
+    (1 km of flight a window) overlap, the moving frame's are 300 m apart."""
+    from gcs_planner.pair_bounds import separation_lower_bounds
+    from gcs_planner.result import FlightTrack
+    from gcs_planner.verification import pair_separation
+
+    tracks = []
+    for k in range(4):
+        x0 = 1.0 + 0.3 * k
+        pts = [[x0, 5.0, 200.0], [x0 + 20.0, 5.0 + 0.01 * k, 200.0], [x0 + 40.0, 5.0, 200.0]]
+        tracks.append(FlightTrack(uav_id=f"u{k}", points_km=pts, times_s=[0.0, 400.0, 800.0]))
+    m_pts = [np.asarray(t.points_km) * [1000.0, 1000.0, 1.0] for t in tracks]
+    bounds = separation_lower_bounds(m_pts, [np.asarray(t.times_s) for t in tracks])
+    for i in range(4):
+        for j in range(i + 1, 4):
+            exact = pair_separation(tracks[i], tracks[j], shared_radius_m=0.0)[0]
+            assert 0.9 * exact <= bounds[i, j] <= exact + 1e-6
+    assert bounds[0, 1] > 250.0
