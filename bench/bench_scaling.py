@@ -54,7 +54,8 @@ TERMS = {
                    ("costs/coop.py", "separation_against"),
                    ("costs/coop.py", "separation_cost"),
                    ("objective.py", "_references_closest")],
-    "verification": [("verification.py", "verify_tracks")],
+    # The planner calls the checker itself (verify_tracks is it for outside callers).
+    "verification": [("validity/__init__.py", "check_plan")],
 }
 # The path geometry itself (segments, lengths, samples, windows): path_costs_m's own time.
 OWN = {"geometry": [("objective.py", "path_costs_m")]}
