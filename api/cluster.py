@@ -8,13 +8,18 @@ with the service (for trying it out).
 Workers need not share the service's SQLite file. They report through the scheduler:
 
 - `DaskJobReporter` (on the worker) sends `start` and `progress` as Dask events on a
-  topic of this service instance (`Worker.log_event`), and asks a Dask `Event` named
-  after the job's submission whether to stop;
+  topic of this service instance (`Worker.log_event`: fire and forget, batched with the
+  worker's other messages to the scheduler), and looks up in its own process whether
+  the service asked it to stop the job: a job never waits for the scheduler;
 - `DaskExecutor` (in the service) subscribes to the topic and applies the messages to
   the store, one thread, in order, with the same guarded updates as the process pool's
   workers (`store.SQLiteJobReporter`); when the store says the job is no longer
-  running under that submission (cancelled, over the time limit, resubmitted) it sets
-  the job's stop `Event`, and the worker stops at its next progress report.
+  running under that submission (cancelled, over the time limit, resubmitted) it tells
+  the worker that sent the message (`Client.run` on that worker: `request_stop`), and
+  the worker stops at its next progress report. Every such decision follows a message
+  from the worker running the job (a rerun on another worker sends its own `start`),
+  so the service always knows whom to tell; until the worker stops, each of its
+  reports is answered again.
 
 A job's result travels back as the Dask task's result and is applied after the
 messages that came before it. Failures the pool sees (api.pool):
@@ -36,11 +41,11 @@ import threading
 import time
 import uuid
 from collections.abc import Callable
-from concurrent.futures import Executor, Future
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
-from distributed import Client, Event, LocalCluster, WorkerPlugin, get_worker
+from distributed import Client, LocalCluster, WorkerPlugin, get_worker
 
 from api.jobs import JobOutput, JobReporter, PlanJob
 from api.pool import ExecutorLost, ExecutorUnavailable, WorkerLost
@@ -52,40 +57,56 @@ CONNECT_TIMEOUT_S = 5.0  # one attempt to reach the scheduler
 RECONNECT_INTERVAL_S = 2.0  # between attempts while it is unreachable
 
 
-def stop_event_name(job_id: str, submission: str) -> str:
-    return f"gcs-planner-stop-{job_id}-{submission}"
+# On a worker process: the (job id, submission) pairs the service asked to stop. Written
+# by `request_stop` on the worker's event loop, read by the job's thread (one dict
+# operation each: atomic under the GIL). Bounded: a request that comes after its job
+# ended (the job finished meanwhile) is never removed by the job.
+_STOP_REQUESTS: dict[tuple[str, str], None] = {}
+MAX_STOP_REQUESTS = 4096
+
+
+def request_stop(job_id: str, submission: str) -> None:
+    """Run on a worker by the service (`Client.run`): stop that job at its next report."""
+    _STOP_REQUESTS[(job_id, submission)] = None
+    while len(_STOP_REQUESTS) > MAX_STOP_REQUESTS:
+        _STOP_REQUESTS.pop(next(iter(_STOP_REQUESTS)), None)
+
+
+def _scheduler_connected(worker: Any) -> bool:
+    """Whether the worker's stream to the scheduler is open (a local look-up)."""
+    stream = getattr(worker, "batched_stream", None)
+    comm = getattr(stream, "comm", None)
+    return comm is not None and not comm.closed()
 
 
 @dataclass(frozen=True)
 class DaskJobReporter:
-    """The worker side of a job's reports (picklable: names only)."""
+    """The worker side of a job's reports (picklable: names only). Nothing here waits
+    for the scheduler: the messages are fire and forget, the stop flag is local."""
 
     topic: str
     job_id: str
     submission: str
 
-    def _send(self, kind: str, **fields: Any) -> None:
+    def _send(self, kind: str, **fields: Any) -> bool:
+        """Send one message; False when it cannot reach the scheduler or the service
+        asked to stop the job (then the job is not wanted: nobody would take its result)."""
         worker = get_worker()
+        if (self.job_id, self.submission) in _STOP_REQUESTS:
+            return False
+        if not _scheduler_connected(worker):
+            log.warning("job %s: cannot reach the Dask scheduler; stopping", self.job_id)
+            return False
         worker.log_event(self.topic, {"kind": kind, "job": self.job_id,
                                       "submission": self.submission,
                                       "worker": worker.address, **fields})
-
-    def _stop_requested(self) -> bool:
-        try:
-            return bool(Event(stop_event_name(self.job_id, self.submission)).is_set())
-        except Exception:  # the scheduler is gone: nobody can receive the result
-            log.warning("job %s: cannot reach the Dask scheduler; stopping", self.job_id)
-            return True
-
-    def start(self, pid: int) -> bool:
-        if self._stop_requested():
-            return False
-        self._send("start", pid=pid)
         return True
 
+    def start(self, pid: int) -> bool:
+        return self._send("start", pid=pid)
+
     def progress(self, iteration: int, total: int) -> bool:
-        self._send("progress", iteration=iteration, total=total)
-        return not self._stop_requested()
+        return self._send("progress", iteration=iteration, total=total)
 
 
 @dataclass(frozen=True)
@@ -99,7 +120,10 @@ def run_on_worker(fn: Callable[[PlanJob, JobReporter], JobOutput | None], job: P
                   reporter: JobReporter) -> WorkerResult:
     """What the Dask task runs: the job function, and who ran it (the service claims the
     job with it if the result arrives before the worker's start message)."""
-    output = fn(job, reporter)
+    try:
+        output = fn(job, reporter)
+    finally:
+        _STOP_REQUESTS.pop((job.job_id, job.submission), None)
     return WorkerResult(os.getpid(), get_worker().address, output)
 
 
@@ -142,7 +166,9 @@ class DaskExecutor(Executor):
         self._reconnect_interval_s = reconnect_interval_s
         self._lock = threading.RLock()
         self._tracked: dict[tuple[str, str], _Tracked] = {}
-        self._stopping: set[tuple[str, str]] = set()  # stop Events set, cleared when done
+        # Stop requests go out from their own thread: one to a worker that just died
+        # may wait for a connect timeout, which must not hold up the reports.
+        self._stopper = ThreadPoolExecutor(1, thread_name_prefix="dask-stop")
         self._conn: _Connection | None = None
         self._unavailable_since = time.monotonic()
         self._last_error = "not connected yet"
@@ -252,6 +278,7 @@ class DaskExecutor(Executor):
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         self._closed.set()
         self._inbox.put(("close", None))
+        self._stopper.shutdown(wait=False, cancel_futures=True)
         with self._lock:
             conn, self._conn = self._conn, None
             tracked = list(self._tracked.values())
@@ -283,16 +310,24 @@ class DaskExecutor(Executor):
             except Exception:
                 log.exception("handling Dask %s %r failed", kind, payload)
 
-    def _stop(self, job_id: str, submission: str) -> None:
+    def _stop(self, job_id: str, submission: str, worker: str) -> None:
+        """Tell `worker` to stop the job (asynchronously; if the request is lost, the
+        worker's next report is answered with another one)."""
         conn = self._connected()
-        if conn is None:
+        if conn is None or self._closed.is_set():
             return
+
+        def send() -> None:
+            try:
+                conn.client.run(request_stop, job_id, submission, workers=[worker])
+            except Exception as exc:  # the worker is gone, or the scheduler
+                log.warning("could not ask Dask worker %s to stop job %s: %s: %s",
+                            worker, job_id, type(exc).__name__, exc)
+
         try:
-            Event(stop_event_name(job_id, submission), client=conn.client).set()
-            with self._lock:
-                self._stopping.add((job_id, submission))
-        except Exception:
-            log.warning("could not ask the worker to stop job %s", job_id)
+            self._stopper.submit(send)
+        except RuntimeError:  # shut down meanwhile
+            pass
 
     def _handle_event(self, msg: dict) -> None:
         job_id, submission = msg["job"], msg["submission"]
@@ -303,14 +338,14 @@ class DaskExecutor(Executor):
             if tracked is not None and tracked.worker not in (None, msg["worker"]):
                 self._rerun(job_id, submission, tracked.worker, msg["worker"])
             if not reporter.start(int(msg["pid"])):
-                self._stop(job_id, submission)
+                self._stop(job_id, submission, msg["worker"])
                 return
             if tracked is not None:
                 tracked.worker = msg["worker"]
                 self._set_running(tracked)
         elif msg["kind"] == "progress":
             if not reporter.progress(int(msg["iteration"]), int(msg["total"])):
-                self._stop(job_id, submission)
+                self._stop(job_id, submission, msg["worker"])
 
     def _rerun(self, job_id: str, submission: str, lost: str, new: str) -> None:
         """Dask runs a task again when its worker died: count the attempt, claim anew."""
@@ -336,7 +371,6 @@ class DaskExecutor(Executor):
             tracked = self._tracked.pop(key, None)
         if tracked is None:
             return
-        self._clear_stop(key)
         task, future = tracked.task, tracked.future
         if future.cancelled():
             return
@@ -369,19 +403,6 @@ class DaskExecutor(Executor):
                 f" {tries} worker{'s' if tries > 1 else ''}: KilledWorker)"))
         else:
             future.set_exception(exc)
-
-    def _clear_stop(self, key: tuple[str, str]) -> None:
-        with self._lock:
-            if key not in self._stopping:
-                return
-            self._stopping.discard(key)
-        conn = self._connected()
-        if conn is None:
-            return
-        try:
-            Event(stop_event_name(*key), client=conn.client).clear()
-        except Exception:
-            pass
 
 
 def dask_parts(database: str, address: str | None

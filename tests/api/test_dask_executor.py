@@ -193,3 +193,86 @@ def test_bench_names_an_unreachable_scheduler(tmp_path, capsys):
     assert status == 1
     assert "cannot reach the scheduler" in capsys.readouterr().err
     assert not out.exists()
+
+
+def _reports_while_the_scheduler_stalls(gate: str, out: str) -> None:
+    """On a worker: wait for the scheduler to stall (gate file), then time 20 reports."""
+    from pathlib import Path
+
+    from api.cluster import DaskJobReporter
+
+    Path(out + ".started").touch()
+    deadline = time.monotonic() + 30
+    while not Path(gate).exists() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    reporter = DaskJobReporter("gcs-planner-test-topic", "job-stall", "s1")
+    t0 = time.monotonic()
+    answers = [reporter.progress(i, 20) for i in range(1, 21)]
+    Path(out).write_text(f"{time.monotonic() - t0} {all(answers)}")
+
+
+def test_a_job_never_waits_for_the_scheduler(cluster, tmp_path):
+    """Progress reports are fire and forget and the stop flag is looked up on the worker:
+    with the scheduler's event loop stalled for 3 s, 20 reports still take well under
+    a second (a round trip to the scheduler per report would wait out the stall)."""
+    gate, out = tmp_path / "stalled", tmp_path / "elapsed"
+
+    def stall(path: str) -> None:  # runs on the scheduler's event loop: blocks it
+        from pathlib import Path
+
+        Path(path).touch()
+        time.sleep(3.0)
+
+    with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+        task = client.submit(_reports_while_the_scheduler_stalls, str(gate), str(out),
+                             pure=False)
+        deadline = time.monotonic() + 30
+        while not (tmp_path / "elapsed.started").exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        client.run_on_scheduler(stall, str(gate))
+        task.result(timeout=30)
+    elapsed, all_true = out.read_text().split()
+    assert all_true == "True"
+    assert float(elapsed) < 1.0, f"20 reports took {elapsed} s while the scheduler stalled"
+
+
+def _answers_on_worker(pairs: list[tuple[str, str]]) -> list[bool]:
+    from api.cluster import DaskJobReporter
+
+    return [DaskJobReporter("gcs-planner-test-topic", j, s).progress(1, 2) for j, s in pairs]
+
+
+def _stop_requested_here(job_id: str, submission: str) -> bool:
+    from api.cluster import _STOP_REQUESTS
+
+    return (job_id, submission) in _STOP_REQUESTS
+
+
+def test_a_stop_request_reaches_only_its_job_on_its_worker(cluster):
+    from api.cluster import request_stop, run_on_worker
+
+    with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+        first, other = sorted(client.scheduler_info()["workers"])
+        client.run(request_stop, "job-a", "s2", workers=[first])
+        assert client.run(_stop_requested_here, "job-a", "s2", workers=[first])[first]
+        pairs = [("job-a", "s2"), ("job-a", "s1"), ("job-b", "s2")]
+        # Only that submission of that job is stopped, and only on that worker.
+        assert client.submit(_answers_on_worker, pairs, workers=[first],
+                             pure=False).result() == [False, True, True]
+        assert client.submit(_answers_on_worker, pairs, workers=[other],
+                             pure=False).result() == [True, True, True]
+        # The request goes with its job: once the job ends the flag is dropped.
+        from api.jobs import PlanJob
+
+        def stopped_job(job: PlanJob, reporter) -> bool:  # FAKE job: reports once
+            return reporter.progress(1, 2)
+
+        job = PlanJob("job-a", "{}", submission="s2")
+        from api.cluster import DaskJobReporter
+
+        reporter = DaskJobReporter("gcs-planner-test-topic", "job-a", "s2")
+        result = client.submit(run_on_worker, stopped_job, job, reporter, workers=[first],
+                               pure=False).result()
+        assert result.output is False
+        assert client.run(_stop_requested_here, "job-a", "s2",
+                          workers=[first])[first] is False
