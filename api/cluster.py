@@ -45,6 +45,7 @@ from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
+import dask
 from distributed import Client, LocalCluster, WorkerPlugin, get_worker
 
 from api.jobs import JobOutput, JobReporter, PlanJob
@@ -127,13 +128,41 @@ def run_on_worker(fn: Callable[[PlanJob, JobReporter], JobOutput | None], job: P
     return WorkerResult(os.getpid(), get_worker().address, output)
 
 
-class _WarmUp(WorkerPlugin):
-    """Worker plugin: import the planner when a worker joins, not in its first job."""
+# Dask's statistical profiler samples the stack of every running task every 10 ms on
+# the worker's event loop (`distributed.worker.profile`, for the dashboard's flame
+# graph). A plan is one long task of numpy calls: the samples take the GIL from it,
+# and on a loaded machine a Case-1 plan took twice as long (docs/service.md). The
+# planner's workers run without it.
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
 
-    name = "gcs-planner-warm-up"
+
+def local_cluster(workers: int, *, scheduler_port: int = 0) -> LocalCluster:
+    """A LocalCluster of `workers` single-threaded worker processes on 127.0.0.1, set
+    up as the planner wants its workers: no profiler, no dashboard, the scheduler's
+    HTTP endpoints (health, metrics) on a free port rather than the default 8787."""
+    with dask.config.set(WORKER_CONFIG):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            host="127.0.0.1", scheduler_port=scheduler_port,
+                            dashboard_address=None, worker_dashboard_address=None,
+                            scheduler_kwargs={"dashboard": False,
+                                              "dashboard_address": "127.0.0.1:0"})
+
+
+class PlanWorkerSetup(WorkerPlugin):
+    """Worker plugin, on every worker of the cluster (also those joining later):
+    import the planner when a worker joins, not in its first job, and stop the
+    worker's statistical profiler if it was started with one (WORKER_CONFIG)."""
+
+    name = "gcs-planner-worker-setup"
 
     def setup(self, worker: Any) -> None:
         import api.pipeline  # noqa: F401
+
+        # Taken out, not only stopped: a worker starts whatever is left in the table.
+        for name in ("profile", "profile-cycle"):
+            callback = worker.periodic_callbacks.pop(name, None)
+            if callback is not None:
+                callback.stop()
 
 
 @dataclass
@@ -191,13 +220,10 @@ class DaskExecutor(Executor):
                 client = Client(self.address, timeout=self._connect_timeout_s,
                                 set_as_default=False)
             else:
-                cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                       processes=True, dashboard_address=None,
-                                       worker_dashboard_address=None, host="127.0.0.1",
-                                       scheduler_port=0)
+                cluster = local_cluster(self.workers)
                 client = Client(cluster, set_as_default=False)
             client.subscribe_topic(self.topic, self._on_event)
-            client.register_plugin(_WarmUp())
+            client.register_plugin(PlanWorkerSetup())
         except Exception as exc:  # OSError, TimeoutError, a refused handshake
             self._last_error = f"{type(exc).__name__}: {str(exc).strip()[:200]}"
             if cluster is not None:

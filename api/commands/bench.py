@@ -100,16 +100,17 @@ def _executor(dask: str | None, workers: int) -> Iterator[Executor]:
         with ProcessPoolExecutor(max_workers=workers) as pool:
             yield pool
         return
-    from distributed import Client, LocalCluster
+    from distributed import Client
+
+    from api.cluster import PlanWorkerSetup, local_cluster
 
     with contextlib.ExitStack() as stack:
         if dask == "local":
-            cluster = stack.enter_context(LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True,
-                dashboard_address=None, worker_dashboard_address=None, host="127.0.0.1"))
+            cluster = stack.enter_context(local_cluster(workers))
             client = stack.enter_context(Client(cluster, set_as_default=False))
         else:
             client = stack.enter_context(Client(dask, timeout=5, set_as_default=False))
+        client.register_plugin(PlanWorkerSetup())
         yield client.get_executor(pure=False)
 
 

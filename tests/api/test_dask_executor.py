@@ -21,15 +21,20 @@ distributed = pytest.importorskip("distributed")
 dask = pytest.importorskip("dask")
 
 
+NO_HTTP_DEFAULT_PORT = {"dashboard": False, "dashboard_address": "127.0.0.1:0"}
+
+
 @pytest.fixture(scope="module")
 def cluster():
     # allowed-failures 1: a task whose worker dies is run once more elsewhere; a
     # second death fails it (KilledWorker), so one cluster shows both outcomes.
     with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        # A plain LocalCluster (its workers with Dask's profiler), as a user's cluster
+        # would be; the scheduler's HTTP endpoints on a free port, not 8787.
         c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                      dashboard_address=None, worker_dashboard_address=None,
-                                     host="127.0.0.1",
-                                     scheduler_port=0)
+                                     host="127.0.0.1", scheduler_port=0,
+                                     scheduler_kwargs=NO_HTTP_DEFAULT_PORT)
     yield c
     c.close()
 
@@ -147,8 +152,8 @@ def test_scheduler_unreachable_is_503_and_queued_jobs_wait(settings_factory, ser
         # The scheduler comes up: the queued job runs.
         late = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                         dashboard_address=None, worker_dashboard_address=None,
-                                     host="127.0.0.1",
-                                        scheduler_port=port)
+                                        host="127.0.0.1", scheduler_port=port,
+                                        scheduler_kwargs=NO_HTTP_DEFAULT_PORT)
         try:
             wait_for(client, record.id, {"done"}, timeout_s=40)
             job = submit(client, scenario)
@@ -276,3 +281,24 @@ def test_a_stop_request_reaches_only_its_job_on_its_worker(cluster):
         assert result.output is False
         assert client.run(_stop_requested_here, "job-a", "s2",
                           workers=[first])[first] is False
+
+
+def _periodic_callbacks(dask_worker) -> list[str]:
+    return sorted(dask_worker.periodic_callbacks)
+
+
+def test_the_planner_workers_run_without_the_profiler(cluster):
+    """Dask's statistical profiler (a stack sample of the running plan every 10 ms on
+    the worker's event loop) is off on the service's own LocalCluster and is taken out
+    of a user's workers when the service (or `gcs-planner bench --dask`) connects."""
+    from api.cluster import PlanWorkerSetup, local_cluster
+
+    with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+        client.register_plugin(PlanWorkerSetup())
+        for callbacks in client.run(_periodic_callbacks).values():
+            assert "heartbeat" in callbacks
+            assert "profile" not in callbacks and "profile-cycle" not in callbacks
+    with local_cluster(1) as own, distributed.Client(own, set_as_default=False) as client:
+        assert own.scheduler.http_server.port != 8787
+        for callbacks in client.run(_periodic_callbacks).values():
+            assert "heartbeat" in callbacks and "profile" not in callbacks
