@@ -59,16 +59,17 @@ FLAT = {"a": 0.0, "b": 0.0, "c": 0.0, "d": 0.0, "e": 0.0, "f": 0.0, "g": 0.0}
 
 @dataclass(frozen=True)
 class Case:
-    """One calibration flight: from home (0, 0) along `legs_km` (x, y points after home),
-    cruising `safe_height_m` above the flat ground, at `speed_mps` (ground speed asked of
-    the planner; the command is what the exporter makes of it)."""
+    """One calibration flight: from home (0, 0) along `legs_km` (x, y points after home,
+    or x, y, height: a point's own height above the flat ground), cruising
+    `safe_height_m` above the flat ground where a point gives no height, at `speed_mps`
+    (ground speed asked of the planner; the command is what the exporter makes of it)."""
 
     name: str
     vehicle: str  # "plane" | "copter"
     home_alt_amsl_m: float
     safe_height_m: float
     speed_mps: float
-    legs_km: tuple[tuple[float, float], ...]
+    legs_km: tuple[tuple[float, ...], ...]
     wind: tuple[float, float] | None = None  # (speed m/s, from deg)
 
 
@@ -101,7 +102,7 @@ def scenario_for(case: Case) -> dict:
                    "z_m": [-10, 1000]},
         "terrain": {"base": FLAT, "peaks": []},
         "fleet": [{"id": case.name, "start": [0, 0, 0],
-                   "target": [*pts[-1], case.safe_height_m],
+                   "target": _path(case)[-1],
                    "speed_mps": [case.speed_mps * 0.9999, case.speed_mps],
                    "safe_height_m": case.safe_height_m}],
         "mission": {"vehicle_type": "fixed_wing" if case.vehicle == "plane" else "multirotor",
@@ -112,7 +113,8 @@ def scenario_for(case: Case) -> dict:
 
 
 def _path(case: Case) -> list[list[float]]:
-    return [[0.0, 0.0, 0.0]] + [[x, y, case.safe_height_m] for x, y in case.legs_km]
+    return [[0.0, 0.0, 0.0]] + [[p[0], p[1], p[2] if len(p) > 2 else case.safe_height_m]
+                                for p in case.legs_km]
 
 
 def _local(lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
@@ -261,26 +263,39 @@ def fit_copter(results: list[CaseResult], base: VehicleProfile) -> tuple[Vehicle
     left = np.array([r.arrival_s - predict(r, p) for r in straight])
     c0, per_v = _lstsq([np.ones_like(v), v], left)
     p = replace(p, start_stop_s=round(float(c0), 2), acceleration_mps2=round(1 / per_v, 3))
-    cornered = [r for r in calm if len(r.after_climb_km) > 1]
+    cornered = [r for r in calm if _corners_rad(r, 0.0) > 1e-6]
     info = {}
     if cornered:
-        probe = replace(p, corner_s_per_rad_mps=1.0, corner_free_speed_mps=0.0)
-        theta = np.array([_corners_rad(r) for r in cornered])
+        # kappa * (theta - theta0)+ * (v - v0): least squares in kappa, kappa v0 for each
+        # free angle theta0 on a grid, the best fit kept
         vc = np.array([r.speed_cmd_mps for r in cornered])
         left = np.array([r.arrival_s - predict(r, p) for r in cornered])
-        kappa, minus_kv0 = _lstsq([theta * vc, theta], left)
-        p = replace(p, corner_s_per_rad_mps=round(float(kappa), 4),
-                    corner_free_speed_mps=round(float(-minus_kv0 / kappa), 2))
-        info["corner_probe"] = probe.corner_s_per_rad_mps
+        best = None
+        for theta0 in np.arange(0.0, 0.605, 0.01):
+            theta = np.array([_corners_rad(r, theta0) for r in cornered])
+            if np.count_nonzero(theta) < 2:
+                continue
+            kappa, minus_kv0 = _lstsq([theta * vc, theta], left)
+            sse = float(np.sum((left - kappa * theta * vc - minus_kv0 * theta) ** 2))
+            if best is None or sse < best[0]:
+                best = (sse, float(theta0), float(kappa), float(minus_kv0))
+        if best is not None:
+            _, theta0, kappa, minus_kv0 = best
+            p = replace(p, corner_s_per_rad_mps=round(kappa, 4),
+                        corner_free_speed_mps=round(-minus_kv0 / kappa, 2),
+                        corner_free_rad=round(theta0, 2))
+            info["corner_sse"] = best[0]
     return p, info
 
 
-def _corners_rad(r: CaseResult) -> float:
+def _corners_rad(r: CaseResult, free_rad: float) -> float:
+    """The flight's summed heading changes beyond free_rad per corner (radians)."""
     pts = np.array([[0.0, 0.0], *[p[:2] for p in r.after_climb_km]])
     d = np.diff(pts, axis=0)
     total = 0.0
     for a, b in zip(d[:-1], d[1:], strict=True):
-        total += math.acos(float(np.clip(np.dot(a, b) / (np.hypot(*a) * np.hypot(*b)), -1, 1)))
+        theta = math.acos(float(np.clip(np.dot(a, b) / (np.hypot(*a) * np.hypot(*b)), -1, 1)))
+        total += max(theta - free_rad, 0.0)
     return total
 
 
@@ -310,6 +325,27 @@ COPTER_CASES = [
     Case("c_corners90_v4", "copter", 584.0, 25.0, 4.0, ((0.3, 0.0), (0.3, 0.3), (0.6, 0.3))),
     Case("c_corners90_v10", "copter", 584.0, 25.0, 10.0, ((0.4, 0.0), (0.4, 0.4), (0.8, 0.4))),
     Case("c_corners45_v6", "copter", 584.0, 25.0, 6.0, ((0.4, 0.0), (0.68, 0.28), (0.68, 0.68))),
+    # climbs and descents on a straight line (ArduCopter holds its horizontal speed?)
+    Case("c_climb60_v9", "copter", 584.0, 25.0, 9.0,
+         ((0.4, 0.0, 25.0), (0.8, 0.0, 85.0), (1.2, 0.0, 25.0))),
+    # zig-zags of small corners at speed: 4 x 10 deg and 4 x 20 deg
+    Case("c_small10_v10", "copter", 584.0, 25.0, 10.0,
+         ((0.25, 0.0), (0.5, 0.0219), (0.75, 0.0), (1.0, 0.0219), (1.25, 0.0))),
+    Case("c_small20_v10", "copter", 584.0, 25.0, 10.0,
+         ((0.25, 0.0), (0.5, 0.0441), (0.75, 0.0), (1.0, 0.0441), (1.25, 0.0))),
+    Case("c_small15_v10", "copter", 584.0, 25.0, 10.0,
+         ((0.25, 0.0), (0.5, 0.0329), (0.75, 0.0), (1.0, 0.0329), (1.25, 0.0))),
+    Case("c_small20_v6", "copter", 584.0, 25.0, 6.0,
+         ((0.25, 0.0), (0.5, 0.0441), (0.75, 0.0), (1.0, 0.0441), (1.25, 0.0))),
+    # descents of 20, 40 and 55 m over 400 m at 10 m/s (0.5-1.4 m/s down, under WPNAV_SPEED_DN)
+    *[Case(f"c_desc{dz}_v10", "copter", 584.0, 80.0, 10.0,
+           ((0.4, 0.0, 80.0), (0.8, 0.0, 80.0 - dz), (1.2, 0.0, 80.0 - dz)))
+      for dz in (20, 40, 55)],
+    *[Case(f"c_desc55_v{v}", "copter", 584.0, 80.0, float(v),
+           ((0.4, 0.0, 80.0), (0.8, 0.0, 25.0), (1.2, 0.0, 25.0))) for v in (8, 9, 9.5)],
+    # climbs and descents too steep for the vertical speed limits at this speed
+    Case("c_steep_v9", "copter", 584.0, 25.0, 9.0,
+         ((0.3, 0.0, 25.0), (0.6, 0.0, 125.0), (0.9, 0.0, 25.0))),
 ]
 
 
@@ -374,7 +410,7 @@ FITTED = {
     "plane": ("takeoff_table", "tas_exponent", "airspeed_scale", "climb_out_speed_mps",
               "speed_settle_s"),
     "copter": ("takeoff_delay_s", "climb_rate_mps", "start_stop_s", "acceleration_mps2",
-               "corner_s_per_rad_mps", "corner_free_speed_mps"),
+               "corner_s_per_rad_mps", "corner_free_speed_mps", "corner_free_rad"),
 }
 
 

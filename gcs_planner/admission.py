@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from gcs_planner.terrain import TerrainCoverageError
-from gcs_planner.vehicles import profile_for
+from gcs_planner.vehicles import profile_for, uav_profile
 
 if TYPE_CHECKING:
     from gcs_planner.scenario import Scenario
@@ -60,10 +60,10 @@ def _clearance_problems(scenario: Scenario, terrain: TerrainSurface) -> list[str
 
 def _speed_problems(scenario: Scenario) -> list[str]:
     kind = scenario.mission.vehicle_type
-    profile = profile_for(kind)
-    lo, hi = profile.speed_limits_mps
     out = []
     for i, uav in enumerate(scenario.fleet):
+        profile = uav_profile(uav.vehicle, kind)  # each UAV's own vehicle
+        lo, hi = profile.speed_limits_mps
         vmin, vmax = uav.speed_mps
         # the scenario's speeds are ground speeds; the command is the airspeed
         ratio = float(profile.tas_ratio_at(scenario.origin.alt_amsl_m + uav.start[2]))
@@ -72,6 +72,12 @@ def _speed_problems(scenario: Scenario) -> list[str]:
             out.append(f"fleet.{i}.speed_mps ({uav.id}) [{vmin:g}, {vmax:g}] m/s: a {kind} "
                        f"is commanded [{lo:g}, {hi:g}] m/s {what} "
                        f"(ground / command {ratio:.3f} there)")
+        elif (profile.speed_type == "ground_speed" and profile.top_speed_mps is not None
+              and vmin > profile.top_speed_mps):
+            out.append(f"fleet.{i}.speed_mps ({uav.id}) [{vmin:g}, {vmax:g}] m/s: the "
+                       f"{profile.autopilot} {kind} flies no faster than "
+                       f"{profile.top_speed_mps:g} m/s (its top speed), below the "
+                       "slowest speed asked")
     return out
 
 

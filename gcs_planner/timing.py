@@ -14,13 +14,17 @@ Physics where it is known, measurement where it is not (constants in
    a segment is `command * profile.tas_ratio_at(segment mean altitude AMSL)` (the ISA
    density ratio, `gcs_planner.atmosphere`), and the ground speed along the segment
    follows from the wind triangle (`gcs_planner.wind`). A multirotor's command is its
-   ground speed, wind or not.
+   ground speed, wind or not; with `profile.horizontal_speed` (ArduCopter) the
+   horizontal one: a leg takes max(horizontal length / v, climb / climb_rate_mps,
+   descent / descent_rate_mps).
 3. The target counts as reached at its acceptance radius: the arrival is
    `acceptance_radius_m / ground speed` before the time at the target point.
 4. Speed changes (measured): a plane leaves the climb at `climb_out_speed_mps` and
    settles on the command with time constant `speed_settle_s`, gaining (or losing)
    `speed_settle_s * (climb_out - command)` of air distance; a multirotor accelerates
-   from the hover and stops at the target, `start_stop_s + v / acceleration_mps2` in all.
+   from the hover and stops at the target, `start_stop_s + v / acceleration_mps2` in all,
+   and loses `corner_s_per_rad_mps (theta - corner_free_rad) (v - corner_free_speed_mps)`
+   at each corner sharper than the free angle.
 5. Holds (NAV_LOITER_TIME) add their time on the (zero-length) segment that stands for
    them.
 6. Corners (physics): a vehicle with a bank limit turns each corner of its cruise on the
@@ -130,18 +134,29 @@ class _Route:
         # term 6, banked turns: the legs around each corner and its saving per m/s
         self.arc_before, self.arc_after, self.arc_coef = _corners(pts, self.ratio, c, profile)
         # term 4, multirotor corners: the heading change at each vertex between moving
-        # cruise segments, charged to the segment after it
+        # cruise segments beyond the free angle, charged to the segment after it
         self.corner_rad = np.zeros(m - 1)
         if profile.corner_s_per_rad_mps > 0.0:
             flying = moving[self.horizontal[moving] > 0.0]
             for a, b in zip(flying[:-1], flying[1:], strict=True):
                 u, w = self.en_m[a], self.en_m[b]
                 cos = float(np.dot(u, w) / (self.horizontal[a] * self.horizontal[b]))
-                self.corner_rad[b] = math.acos(min(1.0, max(-1.0, cos)))
+                self.corner_rad[b] = max(math.acos(min(1.0, max(-1.0, cos)))
+                                         - profile.corner_free_rad, 0.0)
+        # term 2, a multirotor holding its horizontal speed: the time a leg's height
+        # change takes at the vertical speed limits (0 without them)
+        self.vertical_s = np.zeros(m - 1)
+        if profile.horizontal_speed:
+            dz = d[:, 2]
+            down = profile.descent_rate_mps or math.inf
+            self.vertical_s = np.where(dz > 0.0, dz / profile.climb_rate_mps, -dz / down)
 
     def ground(self, v: float) -> np.ndarray:
         """Ground speed along each segment (3-D, along the segment) at command v."""
         tas = v * self.ratio
+        if self.profile.horizontal_speed:  # the command is horizontal; then the vertical limit
+            t = np.maximum(self.horizontal / tas, self.vertical_s)
+            return np.divide(self.length_m, t, out=tas.copy(), where=t > 0.0)
         if not self.windy:
             return tas
         seg = self.c + np.arange(self.length_m.size - self.c)
@@ -207,18 +222,35 @@ class _Route:
         dt, g = self.dt(v)
         return float(np.sum(dt) - self.radius_m / g[self.last])
 
-    def closed_form(self, corners: bool = True) -> tuple[float, float, float] | None:
+    def closed_form(self, corners: bool = True, vertical: np.ndarray | None = None
+                    ) -> tuple[float, float, float] | None:
         """(A, B, C) with arrival(v) = A + B / v + C v, when the model has that form
         (no wind on a plane; multirotor corners counted as for v above their free
-        speed, or not at all); None otherwise."""
+        speed, or not at all; for a horizontal-speed profile, the segments flagged in
+        `vertical` (M-1,) at their vertical speed limit, the others at v); None
+        otherwise."""
         if self.windy:
             return None
         p = self.profile
         c = self.c
-        cruise = self.length_m[c:]
-        equivalent = float(np.sum(cruise / self.ratio[c:]))
         a = self.takeoff_s + float(np.sum(self.hold))
-        b = equivalent - self.radius_m / float(self.ratio[self.last])
+        if p.horizontal_speed:
+            at_limit = np.zeros(self.length_m.size, dtype=bool) if vertical is None \
+                else vertical
+            free = ~at_limit[c:]
+            equivalent = float(np.sum((self.horizontal[c:] / self.ratio[c:])[free]))
+            a += float(np.sum(self.vertical_s[c:][~free]))
+            last = self.last
+            share = self.radius_m / self.length_m[last]  # of the last segment's time
+            if at_limit[last]:
+                a -= share * float(self.vertical_s[last])
+                b = equivalent
+            else:
+                b = equivalent - share * float(self.horizontal[last] / self.ratio[last])
+        else:
+            cruise = self.length_m[c:]
+            equivalent = float(np.sum(cruise / self.ratio[c:]))
+            b = equivalent - self.radius_m / float(self.ratio[self.last])
         arcs = float(np.sum(self.arc_coef))
         if p.acceleration_mps2 is not None:
             k = p.corner_s_per_rad_mps * float(np.sum(self.corner_rad)) if corners else 0.0
@@ -286,6 +318,28 @@ def _solve_closed_form(form: tuple[float, float, float], arrival_s: float) -> fl
     return 2.0 * b / (budget + math.sqrt(disc))
 
 
+def _solve_horizontal(r: _Route, arrival_s: float) -> float:
+    """`_solve_closed_form` for a horizontal-speed profile: which legs fly at their
+    vertical limit depends on v (those with vertical_s > horizontal / v), so the form is
+    solved for a guess of that set, the set re-made at the speed found, until it holds
+    (each pass only adds legs: the speed can only rise as fixed-time legs are taken out)."""
+    c = r.c
+    vertical = np.zeros(r.length_m.size, dtype=bool)
+    for _ in range(r.length_m.size + 1):
+        corners = True
+        v = _solve_closed_form(r.closed_form(corners, vertical), arrival_s)
+        if v < r.profile.corner_free_speed_mps and np.any(r.corner_rad > 0.0):
+            corners = False
+            v = _solve_closed_form(r.closed_form(corners, vertical), arrival_s)
+        tas = v * r.ratio
+        now = np.zeros_like(vertical)
+        now[c:] = r.vertical_s[c:] > r.horizontal[c:] / tas[c:]
+        if np.array_equal(now, vertical):
+            return v
+        vertical = now
+    raise ValueError(f"no consistent speed reaches the target by {arrival_s:.1f} s")
+
+
 def speed_for_arrival(
     points_km: np.ndarray,
     arrival_s: float,
@@ -313,6 +367,8 @@ def speed_for_arrival(
         raise ValueError(f"arrival at {arrival_s:.1f} s is before the takeoff and holds end "
                          f"({fixed:.1f} s)")
     if form is not None:
+        if profile.horizontal_speed:
+            return _solve_horizontal(r, arrival_s)
         v = _solve_closed_form(form, arrival_s)
         if v < profile.corner_free_speed_mps and np.any(r.corner_rad > 0.0):
             v = _solve_closed_form(r.closed_form(corners=False), arrival_s)

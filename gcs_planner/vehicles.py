@@ -71,9 +71,16 @@ class VehicleProfile:
         counts (spool-up, the "takeoff complete" check).
     start_stop_s: a multirotor's start from the hover and stop at the target cost this
         plus v / acceleration_mps2 against flying at constant speed.
-    corner_s_per_rad_mps, corner_free_speed_mps: a multirotor slows down at each corner,
-        losing corner_s_per_rad_mps * theta * (v - corner_free_speed_mps) seconds (theta the
-        heading change in radians, nothing below that speed).
+    corner_s_per_rad_mps, corner_free_speed_mps, corner_free_rad: a multirotor slows down
+        at each corner, losing corner_s_per_rad_mps * (theta - corner_free_rad) *
+        (v - corner_free_speed_mps) seconds (theta the heading change in radians; nothing
+        below that speed, nothing for a corner of at most corner_free_rad: its S-curve
+        blends it at speed).
+    horizontal_speed: the command is the horizontal ground speed (ArduCopter's
+        WPNAV_SPEED: a climbing or descending leg takes its horizontal length / v), unless
+        the leg's vertical speed would then exceed climb_rate_mps up or descent_rate_mps
+        down, when it takes its height change / that rate. False: the speed along the
+        3-D leg.
     top_speed_mps: the fastest it really flies (through the air), below what it accepts as
         a command (`speed_limits_mps`); None: the command limit. The export plans no
         window beyond it.
@@ -106,6 +113,9 @@ class VehicleProfile:
     start_stop_s: float = 0.0
     corner_s_per_rad_mps: float = 0.0
     corner_free_speed_mps: float = 0.0
+    corner_free_rad: float = 0.0
+    horizontal_speed: bool = False
+    descent_rate_mps: float | None = None
     top_speed_mps: float | None = None
     bank_limit_deg: float | None = None
     autopilot: Literal["ardupilot", "px4"] = "ardupilot"
@@ -184,21 +194,28 @@ MULTIROTOR = VehicleProfile(
     takeoff_table=(),
     takeoff_alt_range_m=(10.0, 300.0),
     climb_rate_mps=2.5,  # ArduCopter WP_SPD_UP default, as measured
-    acceleration_mps2=2.158,
+    descent_rate_mps=1.5,  # ArduCopter WPNAV_SPEED_DN default
+    horizontal_speed=True,  # WPNAV_SPEED is horizontal (docs/calibration.md)
+    acceleration_mps2=2.168,
     speed_limits_mps=(0.5, 20.0),  # ArduCopter WP_SPD range is 0.2-20 m/s
-    # the SITL quad's top speed (30 deg lean against its drag) is 10.2 m/s: a faster
-    # DO_CHANGE_SPEED is accepted but not flown
-    top_speed_mps=10.0,
+    # the SITL quad's top speed (30 deg lean against its drag) is 10.2 m/s on a level leg:
+    # a faster DO_CHANGE_SPEED is accepted but not flown; at 10 m/s a descending leg
+    # already falls behind (1.2 s on 55 m over 400 m), at 9.5 it does not
+    # (docs/calibration.md)
+    top_speed_mps=9.5,
     acceptance_radius_m=2.0,  # ArduCopter WP_RADIUS_M default
     acceptance_time_s=None,
     loiter_radius_m=0.0,
     tas_exponent=0.0,
     airspeed_scale=1.0,
-    residual_s=0.7,  # the largest |measured - model| of the calibration flights
+    # the largest |measured - model| of the calibration flights: 1.48 s on legs too steep
+    # for the vertical speed limits, 0.31 s on the others
+    residual_s=1.5,
     takeoff_delay_s=5.65,
-    start_stop_s=3.27,
-    corner_s_per_rad_mps=0.2605,
-    corner_free_speed_mps=3.55,
+    start_stop_s=3.29,
+    corner_s_per_rad_mps=0.3374,
+    corner_free_speed_mps=3.38,
+    corner_free_rad=0.34,  # 19.5 deg
 )
 
 # The paper's model (sec. 3.3): a point mass flying its path at constant ground speed from

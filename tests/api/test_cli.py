@@ -211,7 +211,7 @@ def test_windows_that_cannot_meet_exit_2_and_write_nothing(tmp_path, capsys):
 def test_a_single_uav_plan_is_strict_json(tmp_path, capsys):
     doc = json.loads(CASE1.read_text())
     doc["fleet"] = [{"id": "solo", "start": [10, 2, 0], "target": [12, 98, 70],
-                     "speed_mps": [10, 18], "safe_height_m": 40}]
+                     "speed_mps": [8, 18], "safe_height_m": 40}]
     doc["mission"] = {"vehicle_type": "multirotor", "altitude_frame": "amsl"}
     path = tmp_path / "solo.json"
     path.write_text(json.dumps(doc))

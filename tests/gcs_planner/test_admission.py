@@ -35,6 +35,21 @@ def test_speeds_the_vehicle_cannot_fly():
         flat_scenario([{**UAV, "speed_mps": [120, 130]}])
 
 
+def test_speeds_above_what_the_vehicle_really_flies_or_its_own_limits():
+    copter = {**UAV, "speed_mps": [10, 15], "target": [45, 5, 40], "safe_height_m": 30}
+    # ArduCopter accepts 10-15 m/s, but the quad flies no faster than its top speed
+    with pytest.raises(ScenarioError, match=r"fleet.0.speed_mps \(p\) \[10, 15\] m/s: the "
+                       r"ardupilot multirotor flies no faster than 9.5 m/s \(its top speed\)"):
+        flat_scenario([copter], mission={"vehicle_type": "multirotor"})
+    flat_scenario([{**copter, "speed_mps": [8, 15]}], mission={"vehicle_type": "multirotor"})
+    # each UAV against its own vehicle: 14 m/s is within ArduCopter's limits, not PX4's
+    px4 = {**copter, "speed_mps": [5, 14], "vehicle": "px4-quad"}
+    with pytest.raises(ScenarioError, match=r"fleet.0.speed_mps \(p\) \[5, 14\] m/s: a "
+                       r"multirotor is commanded \[0.5, 12\] m/s speed"):
+        flat_scenario([px4], mission={"vehicle_type": "multirotor"})
+    flat_scenario([{**px4, "vehicle": "arducopter"}], mission={"vehicle_type": "multirotor"})
+
+
 def test_windows_that_cannot_meet_even_with_the_holds_allowed():
     near = {**UAV, "id": "near", "target": [10, 5, 100]}
     far = {**UAV, "id": "far", "start": [5, 20, 0], "target": [95, 20, 100]}

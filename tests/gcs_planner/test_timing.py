@@ -131,13 +131,55 @@ def test_multirotor_start_stop_and_corners():
     corner = np.array([[0, 0, 0], [0, 0, 50], [0.5, 0, 50.0], [0.5, 0.5, 50.0]])
     turned = flight_times(corner, speed_mps=8.0, **kw).arrival_s
     assert turned - ft.arrival_s == pytest.approx(
-        p.corner_s_per_rad_mps * (math.pi / 2) * (8.0 - p.corner_free_speed_mps))
+        p.corner_s_per_rad_mps * (math.pi / 2 - p.corner_free_rad)
+        * (8.0 - p.corner_free_speed_mps))
+    # a corner within the free angle costs nothing (the S-curve blends it at speed)
+    small = math.radians(0.9 * math.degrees(p.corner_free_rad))
+    gentle = np.array([[0, 0, 0], [0, 0, 50], [0.5, 0, 50.0],
+                       [0.5 + 0.5 * math.cos(small), 0.5 * math.sin(small), 50.0]])
+    assert flight_times(gentle, speed_mps=8.0, **kw).arrival_s == pytest.approx(
+        ft.arrival_s)
     slow = flight_times(corner, speed_mps=0.5 * p.corner_free_speed_mps, **kw).arrival_s
     straight = flight_times(route, speed_mps=0.5 * p.corner_free_speed_mps, **kw).arrival_s
     assert slow == pytest.approx(straight)  # no loss below the corner-free speed
     for t in (200.0, 300.0, 900.0):  # the inverse across the corner-free speed
         v = speed_for_arrival(corner, t, **kw)
         assert flight_times(corner, speed_mps=v, **kw).arrival_s == pytest.approx(t, abs=1e-9)
+
+
+def test_a_multirotor_holds_its_horizontal_speed_within_its_vertical_limits():
+    """ArduCopter's WPNAV_SPEED is horizontal: a climbing or descending leg takes its
+    horizontal length / v, unless the height change then needs more than the vertical
+    speed limits (climb_rate_mps up, descent_rate_mps down)."""
+    p = MULTIROTOR
+    assert p.horizontal_speed and p.descent_rate_mps == 1.5
+    kw = dict(cruise_start_index=1, takeoff_alt_m=30.0, profile=p, origin_alt_amsl_m=0.0,
+              acceptance_radius_m=0.0)
+    level = np.array([[0, 0, 0], [0, 0, 30], [0.4, 0, 30.0], [0.8, 0, 30.0], [1.2, 0, 30.0],
+                      [1.6, 0, 30.0]])
+    hilly = level.copy()
+    hilly[3, 2] = 80.0  # up 50 m over 400 m, down again: 1.1 m/s at 9 m/s, under both
+    t_level = flight_times(level, speed_mps=9.0, **kw)
+    t_hilly = flight_times(hilly, speed_mps=9.0, **kw)
+    assert t_hilly.arrival_s == pytest.approx(t_level.arrival_s)
+    # the speed along the 3-D leg is faster than the command
+    assert t_hilly.ground_speed_mps[2] == pytest.approx(9.0 * math.hypot(400.0, 50.0) / 400.0)
+    steep = level.copy()
+    steep[3, 2] = 180.0  # up 150 m over 400 m: 60 s at 2.5 m/s > 44 s; down 100 s at 1.5
+    t_steep = flight_times(steep, speed_mps=9.0, **kw)
+    dt = np.diff(t_steep.times_s)
+    assert dt[2] == pytest.approx(150.0 / p.climb_rate_mps + 0.0, rel=1e-9)
+    assert dt[3] == pytest.approx(150.0 / p.descent_rate_mps, rel=1e-9)
+    # the inverse knows which legs fly at their vertical limit at the speed it finds
+    for t in (t_steep.arrival_s, t_steep.arrival_s + 30.0, t_steep.arrival_s + 200.0):
+        v = speed_for_arrival(steep, t, **kw)
+        assert flight_times(steep, speed_mps=v, **kw).arrival_s == pytest.approx(t, abs=1e-9)
+    # a profile flying its speed along the 3-D leg (PX4's here) pays the climb's length
+    from gcs_planner.vehicles import PX4_MULTIROTOR
+    assert not PX4_MULTIROTOR.horizontal_speed
+    kw3 = {**kw, "profile": PX4_MULTIROTOR}
+    climb = np.diff(flight_times(hilly, speed_mps=9.0, **kw3).times_s)[2]
+    assert climb == pytest.approx(math.hypot(400.0, 50.0) / 9.0, rel=1e-9)
 
 
 def test_bad_inputs():

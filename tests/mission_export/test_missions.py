@@ -329,4 +329,5 @@ def test_multirotor_speeds_above_its_top_speed_are_not_promised():
     sc = parse_scenario(data)
     ms = build_missions(sc, hand_paths(sc, stations=3))
     assert all(m.speed_mps <= MULTIROTOR.top_speed_mps for m in ms.missions)
-    assert any("above the multirotor's top speed 10 m/s are not used" in n for n in ms.notes)
+    assert any(f"above the multirotor's top speed {MULTIROTOR.top_speed_mps:g} m/s are not used"
+               in n for n in ms.notes)

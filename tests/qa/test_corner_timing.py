@@ -26,7 +26,7 @@ def _scenario(vehicle_type="fixed_wing"):
     doc["mission"] = {"vehicle_type": vehicle_type}
     if vehicle_type == "multirotor":
         for uav in doc["fleet"]:
-            uav["speed_mps"] = [10, 15]
+            uav["speed_mps"] = [8, 15]
     return parse_scenario(doc)
 
 
