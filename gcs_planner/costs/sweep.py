@@ -45,7 +45,9 @@ SWEEP_CHUNK = 1
 # A candidate box up to BAND_WIDE x the mean width (along the band axis) looks in one
 # band; a wider one among every reference of its sweep cells.
 BAND_WIDE = 2.0
-# Grid sizes: sweep cells per block at most, all cells per reference box at most.
+# Grid sizes: bands per chunk and sweep cells per block at most (a fleet spread far
+# wider than D keeps a bounded table), all cells per reference box at most.
+MAX_BANDS = 256
 CELLS_PER_BLOCK = 4096
 MAX_CELLS_PER_REF = 64
 # Box comparisons use a reach this much wider: rounding in the moving frame must never
@@ -142,9 +144,10 @@ def swept_pairs(cand_lo: np.ndarray, cand_hi: np.ndarray, cand_group: np.ndarray
     # Bands: references widened by D and by BAND_WIDE x a candidate's mean width.
     cand_w = cb_hi - cb_lo
     widen = BAND_WIDE * cand_w.mean(axis=1)  # (C,)
-    band_size = widen + 2.0 * reach_t + (rb_hi - rb_lo).mean(axis=1) + 1e-3
     reach_lo = rb_lo - (reach_t + widen)[:, None]
     band0 = reach_lo.min(axis=1)
+    band_size = np.maximum(widen + 2.0 * reach_t + (rb_hi - rb_lo).mean(axis=1) + 1e-3,
+                           ((rb_hi.max(axis=1) + reach_t) - band0) / MAX_BANDS)
     inv_band = 1.0 / band_size
     ref_band_lo = _floor_cells(reach_lo, band0, inv_band)
     ref_band_hi = _floor_cells(rb_hi + reach_t, band0, inv_band)

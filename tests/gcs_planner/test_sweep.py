@@ -202,3 +202,26 @@ def test_pair_bounds_see_a_trail_at_its_spacing():
             exact = pair_separation(tracks[i], tracks[j], shared_radius_m=0.0)[0]
             assert 0.9 * exact <= bounds[i, j] <= exact + 1e-6
     assert bounds[0, 1] > 250.0
+
+
+def test_a_small_limit_over_a_wide_field_keeps_the_grid_bounded():
+    """1 m separation (D = 1.5 m) over 200 km: the grid's bands and cells are capped,
+    the values still the dense form's."""
+    rng = np.random.default_rng(30)
+    u, n, p = 16, 6, 20
+    start = rng.uniform(0, 200_000, (3, u, 1, 1))
+    start[2] = 300.0
+    track = start + np.cumsum(rng.normal(0, 2.0, (3, u, n, p + 1)), axis=-1)
+    track[:, 1::2] = track[:, 0:-1:2] + rng.normal(0, 1.0, (3, u // 2, n, p + 1))  # pairs
+    near = np.zeros((u, n, p), dtype=bool)
+    shares = np.zeros((u, u), dtype=bool)
+    ref = track[:, :, 0]
+    dense = separation_cost(track, near, ref[:, None, None], near[None, None, :, 0], shares, 1.0)
+    swept = separation_swept(track, near, ref, near[:, 0], shares, 1.0)
+    assert (dense > 0).sum() >= u // 2
+    np.testing.assert_allclose(swept, dense, rtol=1e-12, atol=1e-12)
+    columns = separation_swept(track, near, None, None, shares, 1.0, fleet_columns=True)
+    np.testing.assert_allclose(
+        columns, separation_cost(track, near, track.transpose(0, 2, 1, 3)[:, None],
+                                 near.transpose(1, 0, 2)[None], shares, 1.0),
+        rtol=1e-12, atol=1e-12)
