@@ -23,7 +23,7 @@ from api.events import JobEvents
 from api.jobs import JobFunction, PlanJob, run_plan_job
 from api.metrics import HTTPMetricsMiddleware, Metrics
 from api.pool import (
-    MAX_ATTEMPTS,
+    MAX_SERVICE_STOPS,
     ExecutorFactory,
     PlanPool,
     ReporterFactory,
@@ -226,10 +226,10 @@ def create_app(
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = JobStore(settings.database)
-        failed, queued = store.recover(max_attempts=MAX_ATTEMPTS)
+        failed, queued = store.recover(max_stops=MAX_SERVICE_STOPS)
         if failed:
             log.warning("failed %d jobs left running by the last %d runs", len(failed),
-                        MAX_ATTEMPTS)
+                        MAX_SERVICE_STOPS)
         pool: PlanPool | None = None
 
         def pool_stats() -> tuple[int, int, int]:

@@ -54,9 +54,16 @@ log = logging.getLogger(__name__)
 
 ExecutorFactory = Callable[[int], Executor]
 ReporterFactory = Callable[[PlanJob], JobReporter]
-# A job whose worker is still alive when the pool breaks is submitted again; this many
-# breaks while it runs and it is failed instead (it may be the one breaking the pool).
+# A pool that breaks before a queued job reaches a worker: the job is resubmitted this
+# many times, then failed (workers that cannot even start would loop forever). A job
+# whose worker is still alive when the pool breaks is an innocent sibling of the dead
+# one (the dead worker's job fails at once): it is always run again.
 MAX_ATTEMPTS = 3
+# A job left running by this many service stops (kill -9, crash) is failed at the next
+# start instead of run again: it may be what stops the service. A plan runs in a worker,
+# so it rarely is; an operator restarting a loaded service a few times must not lose
+# the plans that happened to run each time.
+MAX_SERVICE_STOPS = 5
 
 
 def process_pool_factory(workers: int) -> Executor:
@@ -424,18 +431,17 @@ class PlanPool:
                     self._finished(job_id, "failed")
                 return
             proc = workers.get(record.worker_pid) if workers and record.worker_pid else None
-            if proc is not None and proc.exitcode is None and record.attempts + 1 < MAX_ATTEMPTS:
-                # Its worker is alive: an innocent sibling of the dead one. Run it again.
+            if proc is not None and proc.exitcode is None:
+                # Its worker is alive: an innocent sibling of the dead one (whose own job
+                # fails below), never what broke the pool. Run it again, however often
+                # other workers die under it (a long plan under load may see several).
                 if self.store.requeue(job_id, count_attempt=True):
                     self._submit_locked(entry.job)
                 return
-            if proc is not None and proc.exitcode is not None:
+            if proc is not None:
                 how = describe_exit(proc.exitcode)
                 reason = (f"worker process {record.worker_pid} died ({how}) while running"
                           " this job; the worker pool was renewed")
-            elif proc is not None:
-                reason = (f"the worker pool broke {record.attempts + 1} times while this job"
-                          " was running; giving up")
             else:
                 reason = (f"the worker pool broke while this job was running"
                           f" ({type(exc).__name__}: {exc}); the pool was renewed")

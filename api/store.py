@@ -14,7 +14,7 @@ import time
 import uuid
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 STATUSES: tuple[str, ...] = ("queued", "running", "done", "failed", "cancelled")
@@ -40,7 +40,8 @@ CREATE TABLE IF NOT EXISTS jobs (
     cancel_requested_while TEXT,
     cancel_outcome TEXT,
     result_json TEXT,
-    submission TEXT
+    submission TEXT,
+    service_stops INTEGER NOT NULL DEFAULT 0
 );
 CREATE INDEX IF NOT EXISTS jobs_status ON jobs (status);
 CREATE TABLE IF NOT EXISTS files (
@@ -75,10 +76,15 @@ class JobRecord:
     cancel_outcome: str | None
     result_json: str | None
     submission: str | None  # token of the pool submission allowed to claim the job
+    service_stops: int = 0  # service stops (kill, crash) while it ran
 
     @property
     def finished(self) -> bool:
         return self.status in FINISHED
+
+
+# By name: a file migrated from an older schema has its added columns at the end.
+_COLUMNS = ", ".join(f.name for f in fields(JobRecord))
 
 
 @dataclass(frozen=True)
@@ -114,6 +120,9 @@ class JobStore:
         columns = {row[1] for row in self._conn.execute("PRAGMA table_info(jobs)")}
         if "submission" not in columns:  # files written before the column existed
             self._conn.execute("ALTER TABLE jobs ADD COLUMN submission TEXT")
+        if "service_stops" not in columns:
+            self._conn.execute(
+                "ALTER TABLE jobs ADD COLUMN service_stops INTEGER NOT NULL DEFAULT 0")
 
     def close(self) -> None:
         with self._lock:
@@ -151,7 +160,8 @@ class JobStore:
 
     def get(self, job_id: str) -> JobRecord | None:
         with self._lock:
-            row = self._conn.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            row = self._conn.execute(f"SELECT {_COLUMNS} FROM jobs WHERE id = ?",
+                                     (job_id,)).fetchone()
         return JobRecord(*row) if row else None
 
     def list_jobs(self, *, limit: int = 50, offset: int = 0,
@@ -160,7 +170,8 @@ class JobStore:
         where, args = ("WHERE status = ?", (status,)) if status else ("", ())
         with self._lock:
             rows = self._conn.execute(
-                f"SELECT * FROM jobs {where} ORDER BY created_at DESC, id LIMIT ? OFFSET ?",
+                f"SELECT {_COLUMNS} FROM jobs {where}"
+                " ORDER BY created_at DESC, id LIMIT ? OFFSET ?",
                 (*args, limit, offset),
             ).fetchall()
             count = self._conn.execute(f"SELECT COUNT(*) FROM jobs {where}", args).fetchone()[0]
@@ -185,7 +196,8 @@ class JobStore:
         """Running jobs that started before `before` (Unix seconds)."""
         with self._lock:
             rows = self._conn.execute(
-                "SELECT * FROM jobs WHERE status = 'running' AND started_at < ?", (before,)
+                f"SELECT {_COLUMNS} FROM jobs WHERE status = 'running' AND started_at < ?",
+                (before,)
             ).fetchall()
         return [JobRecord(*r) for r in rows]
 
@@ -317,31 +329,32 @@ class JobStore:
             )
         return cur.rowcount == 1
 
-    def recover(self, *, max_attempts: int = 3) -> tuple[list[str], list[str]]:
+    def recover(self, *, max_stops: int = 3) -> tuple[list[str], list[str]]:
         """At start: jobs left running by a crash (the service killed, the machine
         down) go back to the queue with one attempt more (a plan is deterministic: the
-        rerun gives the same result), unless that makes `max_attempts`: a job that was
-        running at every crash may be what crashes the service, and is failed.
-        Returns (failed ids, ids queued now, oldest first)."""
+        rerun gives the same result), unless that makes `max_stops` service stops while
+        the job ran (counted apart from its other attempts, e.g. re-runs because a
+        sibling worker died): a job that was running at every crash may be what crashes
+        the service, and is failed. Returns (failed ids, ids queued now, oldest first)."""
         with self._tx() as c:
-            rows = c.execute("SELECT id, attempts FROM jobs WHERE status = 'running'"
+            rows = c.execute("SELECT id, service_stops FROM jobs WHERE status = 'running'"
                              " ORDER BY created_at, id").fetchall()
             now = time.time()
             failed = []
-            for job_id, attempts in rows:
-                if attempts + 1 >= max_attempts:
+            for job_id, stops in rows:
+                if stops + 1 >= max_stops:
                     failed.append(job_id)
                     c.execute(
-                        "UPDATE jobs SET status = 'failed', finished_at = ?, error = ?"
-                        " WHERE id = ?",
-                        (now, f"the service stopped {attempts + 1} times while this job was"
+                        "UPDATE jobs SET status = 'failed', finished_at = ?, error = ?,"
+                        " service_stops = service_stops + 1 WHERE id = ?",
+                        (now, f"the service stopped {stops + 1} times while this job was"
                               " running (killed or crashed); not run again: it may be what"
                               " stops the service", job_id))
                 else:
                     c.execute(
                         "UPDATE jobs SET status = 'queued', started_at = NULL,"
-                        " worker_pid = NULL, iteration = 0, attempts = attempts + 1"
-                        " WHERE id = ?", (job_id,))
+                        " worker_pid = NULL, iteration = 0, attempts = attempts + 1,"
+                        " service_stops = service_stops + 1 WHERE id = ?", (job_id,))
         return failed, self.ids_with_status("queued")
 
 

@@ -188,7 +188,8 @@ def check_the_end(db, submitted, finished, killed_workers) -> None:  # noqa: ANN
                 assert f"worker process {killed_workers[job_id]} died (killed by signal" \
                        " SIGKILL)" in body["error"]
             else:
-                assert body["status"] == "done", body
+                assert body["status"] == "done", (job_id, body["status"], body.get("attempts"),
+                                                  body.get("error"))
         rerun = [j for j in submitted if service.client.get(f"/plan/{j}").json()["attempts"]]
         assert rerun, "no job was re-queued: the kills hit nothing"
         assert rows(db, "PRAGMA integrity_check") == [("ok",)]

@@ -75,20 +75,41 @@ def test_recover_requeues_running_and_keeps_queued(tmp_path):
     reporter(first, done).start(1)
     first.complete(done, '{"r": 1}', {"f": ("a/b", b"data")})
     reporter(first, running).start(2)
-    first._conn.execute("UPDATE jobs SET attempts = 2 WHERE id = ?", (unlucky,))
+    first._conn.execute("UPDATE jobs SET service_stops = 2 WHERE id = ?", (unlucky,))
+    # re-runs for other reasons (a sibling worker died) do not count as service stops
+    first._conn.execute("UPDATE jobs SET attempts = 4 WHERE id = ?", (running,))
     reporter(first, unlucky).start(3)
     first.close()  # no clean stop: as after a crash
     second = JobStore(path)
-    failed, requeue = second.recover(max_attempts=3)
+    failed, requeue = second.recover(max_stops=3)
     assert failed == [unlucky] and requeue == [running, queued]
     again = second.get(running)
     assert (again.status, again.attempts, again.worker_pid, again.started_at) == (
-        "queued", 1, None, None)
+        "queued", 5, None, None)
     assert "the service stopped 3 times" in second.get(unlucky).error
     assert second.get(done).status == "done" and second.file(done, "f").data == b"data"
     assert second.count_by_status() == {"queued": 2, "running": 0, "done": 1, "failed": 1,
                                         "cancelled": 0}
     second.close()
+
+
+def test_a_store_written_before_service_stops_existed_opens(tmp_path):
+    import sqlite3
+
+    path = tmp_path / "old.sqlite3"
+    store = JobStore(path)
+    job = new_job(store)
+    store.close()
+    conn = sqlite3.connect(path)
+    conn.execute("ALTER TABLE jobs DROP COLUMN service_stops")
+    conn.commit()
+    conn.close()
+    again = JobStore(path)  # the column is added back, the job kept
+    assert again.get(job) is not None
+    reporter(again, job).start(1)
+    again.close()
+    failed, queued = JobStore(path).recover(max_stops=3)
+    assert failed == [] and queued == [job]
 
 
 def test_discard_removes_only_a_fresh_refused_job(store):

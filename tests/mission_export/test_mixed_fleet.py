@@ -71,12 +71,14 @@ def test_a_mixed_multirotor_fleet_arrives_together_each_by_its_own_profile(tmp_p
 
 
 def test_a_mixed_plane_fleet_writes_each_autopilots_takeoff():
-    sc = with_vehicles(scenario("paper-case1"), ["px4-plane", "arduplane", None])
-    # the paper's 40-60 m/s are beyond PX4's FW_AIRSPD_MAX: the build says so
-    with pytest.raises(ValueError, match=r"uav1: .*fixed_wing limits \[10.0, 20.0\] m/s "
-                                         r"\(px4 profile"):
-        build_missions(sc, hand_paths(sc, stations=3))
-    data = sc.model_dump(mode="json")
+    # the paper's 40-60 m/s are beyond PX4's FW_AIRSPD_MAX: refused when read, for the
+    # PX4 plane only (each UAV against its own vehicle's limits)
+    with pytest.raises(ScenarioError, match=r"^fleet.0.speed_mps \(uav1\) \[40, 60\] m/s: a "
+                                            r"fixed_wing is commanded \[10, 20\] m/s airspeed"):
+        with_vehicles(scenario("paper-case1"), ["px4-plane", "arduplane", None])
+    data = scenario("paper-case1").model_dump(mode="json")
+    for uav, vehicle in zip(data["fleet"], ["px4-plane", "arduplane", None], strict=True):
+        uav["vehicle"] = vehicle
     for uav in data["fleet"]:
         uav["speed_mps"] = [12.0, 19.0]
     data["fleet"][1]["vehicle"] = "arduplane"
