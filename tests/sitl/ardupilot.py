@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import socket
 import threading
 import time
@@ -194,7 +195,20 @@ class _Pilot:
         texts = "; ".join(t for _, t in (self.link.log.statustext[-5:] if self.link else []))
         return SitlError(f"{self.label}: {step}: {detail}"
                          + (f" (last STATUSTEXT: {texts})" if texts else "")
+                         + self._last_state()
                          + ("" if self.sitl.alive() else f" (process exited: {tail})"))
+
+    def _last_state(self) -> str:
+        """Where the vehicle was when it failed: mission item, position, speeds."""
+        if self.link is None or not self.link.log.positions:
+            return ""
+        log = self.link.log
+        p = log.positions[-1]
+        seq = log.current[-1][1] if log.current else None
+        t = p.t_s - log.started_s if log.started_s is not None else p.t_s
+        return (f" (at t {t:.1f} s: mission item {seq}, {p.lat_deg:.6f} {p.lon_deg:.6f} "
+                f"{p.alt_rel_m:.1f} m rel, horizontal {math.hypot(p.vn_mps, p.ve_mps):.1f} "
+                f"m/s, down {p.vd_mps:+.1f} m/s)")
 
     def prepare(self, wall_s: float) -> None:
         deadline = time.monotonic() + wall_s

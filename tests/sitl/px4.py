@@ -44,8 +44,15 @@ from tests.sitl.harness import SitlError, SitlProcess, claim_slot, instance_rang
 
 VEHICLES = ("plane", "copter")
 AIRFRAME = {"plane": ("airplane", 10041), "copter": ("quadx", 10040)}
-ONBOARD_PORT = 14540  # the onboard link sends to 14540 + N (N <= 9)
-MAX_INSTANCE = 9
+ONBOARD_PORT = 14540  # the onboard link sends to 14540 + N
+# PX4's own startup script sends the onboard link of every instance above 9 to 14549
+# (one port for all); instances 20-39 run with a copy of its MAVLink script that keeps
+# 14540 + N (14560-14579: clear of 14550, where the ground-station links send, and of
+# the onboard links' own 14580 + N). 10-19 are not used.
+STOCK_INSTANCES = range(0, 10)
+PATCHED_INSTANCES = range(20, 40)
+MAVLINK_SCRIPT = Path("init.d-posix") / "px4-rc.mavlink"
+SHARED_REMOTE_LINE = "[ \"$px4_instance\" -gt 9 ] && udp_offboard_port_remote=14549"
 GCS_PORT = 18570  # the ground-station link listens on 18570 + N
 # The onboard link's streams the flight does not need (measured: ATTITUDE 71/s,
 # HIGHRES_IMU 50/s, ... of 335 messages a simulated second)
@@ -102,6 +109,27 @@ def command_dir(px4_dir: Path, workdir: Path) -> Path:
     return links
 
 
+def usable_instance(n: int) -> bool:
+    return n in STOCK_INSTANCES or n in PATCHED_INSTANCES
+
+
+def etc_dir(px4_dir: Path, workdir: Path, n: int) -> Path:
+    """The startup files for instance N: the build's own for 0-9, else a copy in
+    `workdir/px4-etc` whose onboard link sends to 14540 + N (the build is never touched)."""
+    etc = px4_dir / "etc"
+    if n in STOCK_INSTANCES:
+        return etc
+    copy = workdir / "px4-etc"
+    shutil.copytree(etc, copy, symlinks=True)
+    script = copy / MAVLINK_SCRIPT
+    text = script.read_text()
+    if SHARED_REMOTE_LINE not in text:
+        raise SitlError(f"{etc / MAVLINK_SCRIPT}: no line {SHARED_REMOTE_LINE!r} to drop; "
+                        f"run PX4 instances {STOCK_INSTANCES.start}-{STOCK_INSTANCES.stop - 1}")
+    script.write_text(text.replace(SHARED_REMOTE_LINE, ": # onboard link: 14540 + N"))
+    return copy
+
+
 class Px4Sitl(SitlProcess):
     """One PX4 SIH instance on 127.0.0.1 (vehicle "plane" or "copter")."""
 
@@ -113,8 +141,12 @@ class Px4Sitl(SitlProcess):
             raise ValueError(f"vehicle must be one of {VEHICLES}, got {vehicle!r}")
         px4_dir = sitl_dir() / "px4"
         model, airframe = AIRFRAME[vehicle]
-        # PX4's rcS sends every instance above 9's onboard link to 14549: stay below
-        slot = claim_slot(ports_of, [n for n in instance_range() if n <= MAX_INSTANCE])
+        candidates = [n for n in instance_range() if usable_instance(n)]
+        if not candidates:
+            raise SitlError(f"no PX4 instance number in {instance_range()}: PX4 instances "
+                            f"are {STOCK_INSTANCES.start}-{STOCK_INSTANCES.stop - 1} or "
+                            f"{PATCHED_INSTANCES.start}-{PATCHED_INSTANCES.stop - 1}")
+        slot = claim_slot(ports_of, candidates)
         n = slot.number
         self.vehicle = vehicle
         self.home = home
@@ -132,7 +164,7 @@ class Px4Sitl(SitlProcess):
         def argv(workdir: Path) -> list[str]:
             commands = command_dir(px4_dir, workdir)
             self._env["PATH"] = f"{commands}{os.pathsep}{os.environ.get('PATH', '')}"
-            return [str(commands / "px4"), "-i", str(n), "-d", str(px4_dir / "etc")]
+            return [str(commands / "px4"), "-i", str(n), "-d", str(etc_dir(px4_dir, workdir, n))]
 
         super().__init__(argv, slot, label=f"px4-{vehicle}-I{n}", env=self._env,
                          keep_dir=keep_dir)
