@@ -34,6 +34,12 @@ Physics where it is known, measurement where it is not (constants in
    v r (2 tan(theta/2) - theta) / (g tan(bank)) per corner, half of it on each leg
    (the vertex time is the arc's middle). Linear in v, so the calm-air inverse stays
    closed-form. (In wind the saving is taken at the true airspeed, not the ground speed.)
+7. Corner speed caps (PX4 multicopter, the autopilot's documented trajectory): at each
+   cruise vertex where the heading changes by theta the vehicle slows to
+   v_c = sqrt(a r cot(theta / 2)) (`vehicles.px4_corner_speed_mps`: a = MPC_XY_TRAJ_P *
+   MPC_ACC_HOR, r the acceptance radius) and loses `corner_cap_s_per_mps` * (g - v_c) s
+   when its ground speed g there is above v_c (measured), half before the vertex and half
+   after. Piecewise linear in the speed: the inverse stays closed-form piece by piece.
 Left out (the residual, `profile.residual_s`): the climb's small change with altitude
 AMSL and with wind during the ground roll, gusts, wind varying with height.
 """
@@ -46,7 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs_planner.turns import GRAVITY_MPS2, MIN_LEG_M, corner_tangents
-from gcs_planner.vehicles import VehicleProfile
+from gcs_planner.vehicles import VehicleProfile, px4_corner_speed_mps
 from gcs_planner.wind import Wind, WindError, ground_speed, wind_components
 
 # speed_for_arrival with wind solves arrival(v) = T by bisection to this relative width
@@ -150,6 +156,21 @@ class _Route:
             dz = d[:, 2]
             down = profile.descent_rate_mps or math.inf
             self.vertical_s = np.where(dz > 0.0, dz / profile.climb_rate_mps, -dz / down)
+        # term 7, corner speed caps: per cruise corner the legs around it, its cap, and the
+        # true-airspeed ratio there (calm-air ground speed per unit command)
+        self.cap_before, self.cap_after = [], []
+        self.cap_mps, self.cap_ratio = [], []
+        if profile.corner_cap_s_per_mps > 0.0:
+            flying = moving[self.horizontal[moving] > 0.0]
+            for a, b in zip(flying[:-1], flying[1:], strict=True):
+                u, w = self.en_m[a], self.en_m[b]
+                cos = float(np.dot(u, w) / (self.horizontal[a] * self.horizontal[b]))
+                cap = px4_corner_speed_mps(math.acos(min(1.0, max(-1.0, cos))), profile)
+                if math.isfinite(cap):
+                    self.cap_before.append(int(a))
+                    self.cap_after.append(int(b))
+                    self.cap_mps.append(cap)
+                    self.cap_ratio.append(0.5 * float(self.ratio[a] + self.ratio[b]))
 
     def ground(self, v: float) -> np.ndarray:
         """Ground speed along each segment (3-D, along the segment) at command v."""
@@ -210,6 +231,11 @@ class _Route:
         else:
             dt[self.first] += extra
         dt += self.corner_loss_per_rad(v) * self.corner_rad
+        for a, b, cap, r in zip(self.cap_before, self.cap_after, self.cap_mps, self.cap_ratio,
+                                strict=True):
+            lost = self.profile.corner_cap_s_per_mps * max(v * r - cap, 0.0)
+            dt[a] += 0.5 * lost
+            dt[b] += 0.5 * lost
         dt += self.hold
         g[self.hold > 0.0] = 0.0
         return dt, g
@@ -222,15 +248,26 @@ class _Route:
         dt, g = self.dt(v)
         return float(np.sum(dt) - self.radius_m / g[self.last])
 
-    def closed_form(self, corners: bool = True, vertical: np.ndarray | None = None
-                    ) -> tuple[float, float, float] | None:
+    def cap_speeds(self) -> list[float]:
+        """The commands at which a corner's cap starts to bind (term 7), increasing."""
+        return sorted(cap / r for cap, r in zip(self.cap_mps, self.cap_ratio, strict=True))
+
+    def closed_form(self, corners: bool = True, vertical: np.ndarray | None = None,
+                    capped_above: float = math.inf) -> tuple[float, float, float] | None:
         """(A, B, C) with arrival(v) = A + B / v + C v, when the model has that form
         (no wind on a plane; multirotor corners counted as for v above their free
         speed, or not at all; for a horizontal-speed profile, the segments flagged in
-        `vertical` (M-1,) at their vertical speed limit, the others at v); None
-        otherwise."""
+        `vertical` (M-1,) at their vertical speed limit, the others at v; corner caps
+        (term 7) counted for commands above `capped_above`, i.e. the corners whose cap
+        binds there); None otherwise."""
         if self.windy:
             return None
+        a_cap = c_cap = 0.0
+        k_cap = self.profile.corner_cap_s_per_mps
+        for cap, r in zip(self.cap_mps, self.cap_ratio, strict=True):
+            if cap / r < capped_above:  # binding: k (v r - cap)
+                a_cap -= k_cap * cap
+                c_cap += k_cap * r
         p = self.profile
         c = self.c
         a = self.takeoff_s + float(np.sum(self.hold))
@@ -254,8 +291,11 @@ class _Route:
         arcs = float(np.sum(self.arc_coef))
         if p.acceleration_mps2 is not None:
             k = p.corner_s_per_rad_mps * float(np.sum(self.corner_rad)) if corners else 0.0
-            return (a + p.start_stop_s - k * p.corner_free_speed_mps, b,
-                    1.0 / p.acceleration_mps2 + k - arcs)
+            if not self.cap_mps:
+                return (a + p.start_stop_s - k * p.corner_free_speed_mps, b,
+                        1.0 / p.acceleration_mps2 + k - arcs)
+            return (a + p.start_stop_s - k * p.corner_free_speed_mps + a_cap, b,
+                    1.0 / p.acceleration_mps2 + k - arcs + c_cap)
         # -T_s (v_c - v) / v = T_s - T_s v_c / v
         return a + p.speed_settle_s, b - p.speed_settle_s * p.climb_out_speed_mps, -arcs
 
@@ -340,6 +380,24 @@ def _solve_horizontal(r: _Route, arrival_s: float) -> float:
     raise ValueError(f"no consistent speed reaches the target by {arrival_s:.1f} s")
 
 
+def _solve_capped(r: _Route, arrival_s: float) -> float:
+    """Term 7's inverse: arrival(v) is A + B / v + C v on each interval between the
+    commands where a corner cap starts to bind; the slowest v with arrival(v) =
+    arrival_s is the root of the first piece that holds one."""
+    edges = [0.0, *r.cap_speeds(), math.inf]
+    error: ValueError | None = None
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        form = r.closed_form(capped_above=hi)
+        try:
+            v = _solve_closed_form(form, arrival_s)
+        except ValueError as exc:
+            error = exc
+            continue
+        if lo <= v <= hi:
+            return v
+    raise error or ValueError(f"no speed reaches the target by {arrival_s:.1f} s")
+
+
 def speed_for_arrival(
     points_km: np.ndarray,
     arrival_s: float,
@@ -366,6 +424,8 @@ def speed_for_arrival(
     if arrival_s - fixed <= 0.0:
         raise ValueError(f"arrival at {arrival_s:.1f} s is before the takeoff and holds end "
                          f"({fixed:.1f} s)")
+    if form is not None and r.cap_mps:
+        return _solve_capped(r, arrival_s)
     if form is not None:
         if profile.horizontal_speed:
             return _solve_horizontal(r, arrival_s)

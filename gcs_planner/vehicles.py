@@ -81,6 +81,13 @@ class VehicleProfile:
         the leg's vertical speed would then exceed climb_rate_mps up or descent_rate_mps
         down, when it takes its height change / that rate. False: the speed along the
         3-D leg.
+    corner_cap_accel_mps2, corner_cap_s_per_mps: PX4's multicopter trajectory slows to
+        a corner speed cap at each waypoint, sqrt(corner_cap_accel_mps2 * radius *
+        cot(theta / 2)) (`px4_corner_speed_mps`: MPC_XY_TRAJ_P * MPC_ACC_HOR, radius the
+        waypoint's acceptance radius, theta the heading change), and loses
+        corner_cap_s_per_mps * (v - cap) seconds there when v is above the cap (0: no term).
+    waypoint_acceptance_m: the acceptance radius written into the intermediate
+        waypoints (NAV_WAYPOINT param2); None: 0, the autopilot's own default.
     top_speed_mps: the fastest it really flies (through the air), below what it accepts as
         a command (`speed_limits_mps`); None: the command limit. The export plans no
         window beyond it.
@@ -116,9 +123,17 @@ class VehicleProfile:
     corner_free_rad: float = 0.0
     horizontal_speed: bool = False
     descent_rate_mps: float | None = None
+    corner_cap_accel_mps2: float = 0.0
+    corner_cap_s_per_mps: float = 0.0
+    waypoint_acceptance_m: float | None = None
     top_speed_mps: float | None = None
     bank_limit_deg: float | None = None
     autopilot: Literal["ardupilot", "px4"] = "ardupilot"
+
+    def waypoint_radius_m(self) -> float:
+        """The acceptance radius at the route's intermediate waypoints."""
+        return self.acceptance_radius_m if self.waypoint_acceptance_m is None \
+            else self.waypoint_acceptance_m
 
     def min_turn_radius_m(self, speed_mps: np.ndarray | float) -> np.ndarray:
         """The tightest turn (m) at true airspeeds speed_mps (0: stops and turns)."""
@@ -153,6 +168,19 @@ class VehicleProfile:
         k = (alt_m - alts[-1]) / (alts[-1] - alts[-2])
         return (float(times[-1] + k * (times[-1] - times[-2])),
                 float(dists[-1] + k * (dists[-1] - dists[-2])))
+
+
+def px4_corner_speed_mps(theta_rad: float, profile: VehicleProfile,
+                         radius_m: float | None = None) -> float:
+    """PX4's multicopter speed cap at a waypoint where the heading changes by theta_rad:
+    the speed on the circle tangent to both legs within the acceptance radius at the
+    lateral acceleration MPC_XY_TRAJ_P * MPC_ACC_HOR, sqrt(a r tan(alpha / 2)) with alpha
+    = pi - theta the angle between the legs (inf on a straight line or with no term).
+    radius_m: the waypoint's acceptance radius (None: the profile's waypoint radius)."""
+    if profile.corner_cap_accel_mps2 <= 0.0 or theta_rad <= 0.0:
+        return math.inf
+    r = profile.waypoint_radius_m() if radius_m is None else radius_m
+    return math.sqrt(profile.corner_cap_accel_mps2 * r / math.tan(min(theta_rad, math.pi) / 2.0))
 
 
 # ArduPlane / ArduCopter SITL (4.8-dev, default airframes), measured with
@@ -272,6 +300,14 @@ PX4_MULTIROTOR = VehicleProfile(
     # times arrived 3.1, 4.0 and 5.7 s apart, at most 4.75 s from T* (docs/calibration.md
     # "PX4 multicopter")
     residual_s=6.0,
+    # corners (docs/calibration.md "PX4 multicopter", corners): PX4's cap with
+    # MPC_XY_TRAJ_P 0.5 * MPC_ACC_HOR 3 m/s^2 (this build's defaults) at the 10 m the
+    # export writes into the intermediate waypoints (PX4's NAV_ACC_RAD of 2 m lets a
+    # quad pass a waypoint unaccepted and drift away from it on this build), 0.38 s lost
+    # per m/s above the cap (bench/calibrate_px4.py --corners --radius 10)
+    corner_cap_accel_mps2=1.5,
+    corner_cap_s_per_mps=0.38,
+    waypoint_acceptance_m=10.0,
     autopilot="px4",
 )
 

@@ -173,7 +173,8 @@ def geometry_items(ctx: BuildContext, uav: UAV, pts: np.ndarray
         is_target = k == local.shape[0] - 1
         items.append(_position_item(
             len(items), CMD_NAV_WAYPOINT, ctx.frame, lat[k], lon[k], z[k - 2],
-            (0.0, ctx.radius_m if is_target else 0.0, 0.0, yaw)))
+            (0.0, ctx.radius_m if is_target else (p.waypoint_acceptance_m or 0.0), 0.0,
+             yaw)))
     action = ctx.scenario.mission.end_action
     tgt = local[-1]
     if action == "loiter":

@@ -218,3 +218,59 @@ def test_corners_are_flown_on_their_arcs():
             v = speed_for_arrival(ROUTE, 700.0, profile=profile, wind=wind, **kw)
             assert flight_times(ROUTE, speed_mps=v, profile=profile, wind=wind,
                                 **kw).arrival_s == pytest.approx(700.0, abs=1e-9)
+
+
+def test_px4_corner_speed_cap_is_the_tangent_circle_speed():
+    from gcs_planner.vehicles import PX4_MULTIROTOR, px4_corner_speed_mps
+    a, r = PX4_MULTIROTOR.corner_cap_accel_mps2, PX4_MULTIROTOR.waypoint_radius_m()
+    # a 90 deg turn: the circle of radius r tan(45 deg) = r at lateral acceleration a
+    assert px4_corner_speed_mps(math.pi / 2, PX4_MULTIROTOR) == pytest.approx(math.sqrt(a * r))
+    # tighter turns are slower, a straight line has no cap, a radius of 2 m caps harder
+    caps = [px4_corner_speed_mps(math.radians(d), PX4_MULTIROTOR) for d in (5, 20, 60, 150)]
+    assert caps == sorted(caps, reverse=True)
+    assert px4_corner_speed_mps(0.0, PX4_MULTIROTOR) == math.inf
+    assert px4_corner_speed_mps(math.radians(20), PX4_MULTIROTOR, 2.0) < caps[1]
+    assert px4_corner_speed_mps(1.0, MULTIROTOR) == math.inf  # ArduCopter: no such term
+
+
+def _zigzag(turn_deg, legs=4, leg_km=0.15):
+    pts, x, y, heading = [[0, 0, 0], [0, 0, 30]], 0.0, 0.0, 0.0
+    for k in range(legs):
+        x += leg_km * math.sin(math.radians(heading))
+        y += leg_km * math.cos(math.radians(heading))
+        pts.append([x, y, 30.0])
+        heading += turn_deg * (1 if k % 2 == 0 else -1)
+    return np.array(pts)
+
+
+def test_px4_corner_caps_cost_time_above_the_cap_only():
+    from gcs_planner.vehicles import PX4_MULTIROTOR, px4_corner_speed_mps
+    kw = dict(cruise_start_index=1, takeoff_alt_m=30.0, profile=PX4_MULTIROTOR,
+              origin_alt_amsl_m=488.0, acceptance_radius_m=2.0)
+    straight, bent = _zigzag(0.0), _zigzag(40.0)
+    cap = px4_corner_speed_mps(math.radians(40.0), PX4_MULTIROTOR)
+    k = PX4_MULTIROTOR.corner_cap_s_per_mps
+    assert k > 0.0
+    length = lambda p: float(np.sum(np.linalg.norm(np.diff(p[1:, :2], axis=0) * 1000, axis=1)))  # noqa: E731
+    for v in (0.8 * cap, 1.5 * cap, 2.0 * cap):
+        t0 = flight_times(straight, speed_mps=v, **kw).arrival_s
+        t1 = flight_times(bent, speed_mps=v, **kw).arrival_s
+        lost = 3 * k * max(v - cap, 0.0)  # three corners
+        assert t1 - t0 == pytest.approx(lost + (length(bent) - length(straight)) / v, abs=1e-9)
+    # the inverse is exact on every piece of the piecewise model
+    for v in (0.5 * cap, 1.2 * cap, 2.5 * cap):
+        t = flight_times(bent, speed_mps=v, **kw).arrival_s
+        assert speed_for_arrival(bent, t, **kw) == pytest.approx(v, rel=1e-9)
+
+
+def test_px4_corner_caps_inverse_with_caps_of_several_sizes():
+    from gcs_planner.vehicles import PX4_MULTIROTOR
+    kw = dict(cruise_start_index=1, takeoff_alt_m=30.0, profile=PX4_MULTIROTOR,
+              origin_alt_amsl_m=488.0, acceptance_radius_m=2.0)
+    pts = np.array([[0, 0, 0], [0, 0, 30], [0, 0.2, 30], [0.05, 0.35, 30], [0.3, 0.4, 35],
+                    [0.3, 0.6, 35.0]])
+    arrivals = [flight_times(pts, speed_mps=v, **kw).arrival_s for v in np.linspace(1, 12, 45)]
+    assert np.all(np.diff(arrivals) < 0)  # faster is earlier over the profile's range
+    for v in (1.5, 3.0, 5.5, 8.0, 11.0):
+        t = flight_times(pts, speed_mps=v, **kw).arrival_s
+        assert speed_for_arrival(pts, t, **kw) == pytest.approx(v, rel=1e-9)
