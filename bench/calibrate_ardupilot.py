@@ -313,6 +313,12 @@ PLANE_CASES = [
     # the wind triangle: 5 m/s from behind, ahead and across an eastbound flight
     Case(f"p_wind{d}_v22", "plane", 584.0, 60.0, 22.0, ((1.2, 0.0), (3.4, 0.0)), (5.0, d))
     for d in (270.0, 90.0, 0.0)
+] + [
+    # a 100 m climb and a 100 m descent over 1.2 km legs (4.8 deg)
+    Case("p_climb100_v22", "plane", 584.0, 60.0, 22.0,
+         ((1.2, 0.0, 60.0), (2.4, 0.0, 160.0), (3.6, 0.0, 160.0))),
+    Case("p_desc100_v22", "plane", 584.0, 160.0, 22.0,
+         ((1.2, 0.0, 160.0), (2.4, 0.0, 60.0), (3.6, 0.0, 60.0))),
 ]
 # Vertical takeoff to several heights x cruise speeds on one straight leg, then corners.
 COPTER_CASES = [
