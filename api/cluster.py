@@ -128,19 +128,36 @@ def run_on_worker(fn: Callable[[PlanJob, JobReporter], JobOutput | None], job: P
     return WorkerResult(os.getpid(), get_worker().address, output)
 
 
-# Dask's statistical profiler samples the stack of every running task every 10 ms on
-# the worker's event loop (`distributed.worker.profile`, for the dashboard's flame
-# graph). A plan is one long task of numpy calls: the samples take the GIL from it,
-# and on a loaded machine a Case-1 plan took twice as long (docs/service.md). The
-# planner's workers run without it.
-WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+# How the planner's cluster differs from Dask's defaults (measured: docs/service.md):
+# - no statistical profiler: it samples the stack of the running task every 10 ms on
+#   the worker's event loop (`distributed.worker.profile`, the dashboard's flame
+#   graph); a plan is one long task of numpy calls, and the samples take the GIL
+#   from it (on a loaded machine a Case-1 plan took twice as long);
+# - glibc's malloc left as it is: the nanny sets MALLOC_TRIM_THRESHOLD_=65536 in the
+#   worker's environment (`distributed.nanny.pre-spawn-environ`), which also fixes
+#   the mmap threshold at 128 KiB, so every large temporary numpy array is mapped
+#   and faulted in afresh (14,600 page faults per Case-1 plan instead of 40);
+# - the housekeeping of every scheduler, nanny and worker less often: the event
+#   loop's tick (20 ms: how a blocked loop is noticed), the system monitor (0.5 s:
+#   psutil readings for the dashboard), the memory monitors (0.1 s: the memory
+#   limit's checks). An idle 2-worker cluster took 75 ms of CPU per second, 20 with
+#   these: CPU the plans get on a small machine.
+CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.nanny.memory.monitor-interval": "1s",
+}
 
 
 def local_cluster(workers: int, *, scheduler_port: int = 0) -> LocalCluster:
     """A LocalCluster of `workers` single-threaded worker processes on 127.0.0.1, set
-    up as the planner wants its workers: no profiler, no dashboard, the scheduler's
-    HTTP endpoints (health, metrics) on a free port rather than the default 8787."""
-    with dask.config.set(WORKER_CONFIG):
+    up as the planner wants its cluster (CLUSTER_CONFIG), without a dashboard, the
+    scheduler's HTTP endpoints (health, metrics) on a free port rather than the
+    default 8787."""
+    with dask.config.set(CLUSTER_CONFIG):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                             host="127.0.0.1", scheduler_port=scheduler_port,
                             dashboard_address=None, worker_dashboard_address=None,
@@ -150,8 +167,10 @@ def local_cluster(workers: int, *, scheduler_port: int = 0) -> LocalCluster:
 
 class PlanWorkerSetup(WorkerPlugin):
     """Worker plugin, on every worker of the cluster (also those joining later):
-    import the planner when a worker joins, not in its first job, and stop the
-    worker's statistical profiler if it was started with one (WORKER_CONFIG)."""
+    import the planner when a worker joins, not in its first job, stop the worker's
+    statistical profiler if it was started with one, and warn when the worker's
+    malloc was set up by the nanny's default environment (CLUSTER_CONFIG: that one
+    cannot be changed in a running process)."""
 
     name = "gcs-planner-worker-setup"
 
@@ -163,6 +182,13 @@ class PlanWorkerSetup(WorkerPlugin):
             callback = worker.periodic_callbacks.pop(name, None)
             if callback is not None:
                 callback.stop()
+        if os.environ.get("MALLOC_TRIM_THRESHOLD_"):  # read by glibc at process start
+            log.warning(
+                "Dask worker %s runs with MALLOC_TRIM_THRESHOLD_=%s (set by its nanny):"
+                " plans take more CPU; start the workers with the Dask setting"
+                " distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_: null"
+                " (docs/service.md)",
+                worker.address, os.environ["MALLOC_TRIM_THRESHOLD_"])
 
 
 @dataclass

@@ -287,7 +287,13 @@ def _periodic_callbacks(dask_worker) -> list[str]:
     return sorted(dask_worker.periodic_callbacks)
 
 
-def test_the_planner_workers_run_without_the_profiler(cluster):
+def _environment(dask_worker) -> dict:
+    return {"MALLOC_TRIM_THRESHOLD_": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+            "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"),
+            "tick_ms": dask_worker.periodic_callbacks["tick"].callback_time}
+
+
+def test_the_planner_workers_run_without_the_profiler(cluster, monkeypatch):
     """Dask's statistical profiler (a stack sample of the running plan every 10 ms on
     the worker's event loop) is off on the service's own LocalCluster and is taken out
     of a user's workers when the service (or `gcs-planner bench --dask`) connects."""
@@ -298,7 +304,42 @@ def test_the_planner_workers_run_without_the_profiler(cluster):
         for callbacks in client.run(_periodic_callbacks).values():
             assert "heartbeat" in callbacks
             assert "profile" not in callbacks and "profile-cycle" not in callbacks
+    # A nanny writes its pre-spawn environment into its own process too (Dask does so
+    # on purpose): the plain clusters of this module left MALLOC_TRIM_THRESHOLD_ here,
+    # where a service process would not have it.
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     with local_cluster(1) as own, distributed.Client(own, set_as_default=False) as client:
         assert own.scheduler.http_server.port != 8787
         for callbacks in client.run(_periodic_callbacks).values():
             assert "heartbeat" in callbacks and "profile" not in callbacks
+        # glibc's malloc as it is (no MALLOC_TRIM_THRESHOLD_ from the nanny), numpy on
+        # one thread (the nanny's other settings kept), the housekeeping slowed down.
+        for env in client.run(_environment).values():
+            assert env == {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": "1",
+                           "tick_ms": 500.0}
+
+
+def test_the_documented_dask_settings_are_the_services():
+    """docs/service.md's gcs-planner.yaml (for `dask scheduler` / `dask worker`) says
+    what the service's own LocalCluster runs with."""
+    import re
+    from pathlib import Path
+
+    import yaml
+
+    from api.cluster import CLUSTER_CONFIG
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "service.md").read_text()
+    block = re.search(r"```yaml\n(.*?)```", text, re.S)
+    assert block is not None
+
+    def flat(tree: dict, prefix: str = "") -> dict:
+        out = {}
+        for key, value in tree.items():
+            if isinstance(value, dict):
+                out.update(flat(value, f"{prefix}{key}."))
+            else:
+                out[f"{prefix}{key}"] = value
+        return out
+
+    assert flat(yaml.safe_load(block.group(1))) == CLUSTER_CONFIG
