@@ -16,6 +16,7 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import shutil
 import statistics
 import sys
@@ -57,6 +58,7 @@ def main() -> int:
     if reason:
         print(reason)
         return 2
+    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="px4-repeat-") as tmp:
         plan = plan_scenario(args.scenario, Path(tmp) / "plan")
         t_star = plan["missions"]["arrival_time_s"]
@@ -86,12 +88,15 @@ def main() -> int:
                 t.start()
             for t in threads:
                 t.join()
+    load = (f"load average {' '.join(f'{x:.2f}' for x in load_before)} -> "
+            f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     if errors:
-        print("failed:", errors)
+        print("failed:", errors, load)
         return 1
     rows = {k: {u: round(f.arrival_s - t_star, 2) for u, f in fl.items()}
             for k, fl in results.items()}
-    print(f"T* {t_star:.2f} s, speed factor {args.speed_factor:g}, {args.fleets} fleets at once")
+    print(f"T* {t_star:.2f} s, speed factor {args.speed_factor:g}, {args.fleets} fleets at once, "
+          + load)
     for k, r in sorted(rows.items()):
         spread = max(r.values()) - min(r.values())
         print(f"fleet {k}: arrival - T* " + "  ".join(f"{u} {v:+.2f}" for u, v in r.items())
@@ -108,6 +113,7 @@ def main() -> int:
                 f"{v:.2f}" for v in r["leg_speed_mps"]))
     if args.json:
         args.json.write_text(json.dumps({"t_star_s": t_star, "speed_factor": args.speed_factor,
+                                         "load_average": load,
                                          "arrival_minus_t_star_s": rows, "moves_s": moves,
                                          "legs": legs}, indent=2))
     return 0

@@ -294,11 +294,11 @@ PX4_MULTIROTOR = VehicleProfile(
     loiter_radius_m=0.0,
     tas_exponent=0.0,
     airspeed_scale=1.0,
-    # not modelled: mid-leg ground speed 0.94-0.99 of the command, 3-4 s a 90 deg
-    # corner, descents slower than the 3-D leg at the commanded speed; and the same
-    # mission flown again arrived up to 3.5 s apart: three planned PX4 quads flown three
-    # times arrived 3.1, 4.0 and 5.7 s apart, at most 4.75 s from T* (docs/calibration.md
-    # "PX4 multicopter")
+    # not modelled: mid-leg ground speed 0.94-0.99 of the command, sharp (80 deg)
+    # corners' extra loss, a takeoff that is 7-8 s shorter at SIH speed factor 2 than at
+    # 1; the same mission flown again moves 1-2 s. With the corner term, three planned
+    # PX4 quads arrived 1.1-2.9 s apart (four runs); before it 3.1-5.7 s, the largest
+    # kept here (docs/calibration.md "PX4 multicopter")
     residual_s=6.0,
     # corners (docs/calibration.md "PX4 multicopter", corners): PX4's cap with
     # MPC_XY_TRAJ_P 0.5 * MPC_ACC_HOR 3 m/s^2 (this build's defaults) at the 10 m the

@@ -92,9 +92,12 @@ def test_upload_and_read_back_three_planes_and_three_quads(sitl_scenario, tmp_pa
 
 def fly_px4_fleet(out, sitls):
     """fly_fleet, where a PX4 SIH vehicle that never finishes its flight is an expected
-    failure with the reason: this SIH build steps its clock without waiting for the
-    controllers, so a flight can stall or wander (docs/calibration.md "PX4 multicopter").
-    Any other error (upload, read-back, an ArduPilot vehicle's flight) still fails."""
+    failure with the reason (the message says where it was): this SIH build steps its
+    clock without waiting for the controllers, so on a starved machine a flight can stall
+    ("Accel #0 fail: TIMEOUT!"), and this PX4 can pass a waypoint unaccepted and drift
+    away from it (PX4-Autopilot issue 27730; the export's 10 m waypoint radius avoided it
+    in every flight since: docs/calibration.md "PX4 multicopter"). Any other error
+    (upload, read-back, an ArduPilot vehicle's flight) still fails."""
     try:
         return fly_fleet(out, sitls, sim_timeout_s=400.0, wall_timeout_s=200.0)
     except SitlError as exc:
@@ -105,11 +108,10 @@ def fly_px4_fleet(out, sitls):
 
 @pytest.mark.timeout(240)
 @pytest.mark.xfail(raises=AssertionError, strict=False, reason=(
-    "PX4 SIH quads miss the 1 s target here: the same mission's arrival moves between "
-    "runs on a loaded machine (up to 3.5 s at speed factor 4, 1.6 s at 2, 1.0 then 8.5 s "
-    "at 1) and the timing model misses PX4's stops and corner caps (spreads 3.4-5.7 s "
-    "measured; docs/calibration.md \"PX4 multicopter\"); a harness or flight error "
-    "still fails"))
+    "PX4 SIH quads miss the 1 s target here: with PX4's corner caps modelled they arrived "
+    "1.1-2.9 s apart in four runs at speed factors 1 and 2 (load 2-7), and the same "
+    "mission's arrival moves 1-2 s between runs (takeoff and first leg; docs/calibration.md "
+    "\"PX4 multicopter\"); a harness or flight error still fails"))
 def test_three_px4_quads_arrive_together(sitl_scenario, tmp_path, record_property):
     scenario = sitl_scenario("px4-quads")
     out = tmp_path / "plan"
