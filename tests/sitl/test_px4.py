@@ -36,6 +36,10 @@ SPEED_FACTOR = 4.0  # simulated seconds per wall second asked of PX4 SIH
 # loaded machine a flight is not repeatable at any speed factor tried (docs/calibration.md
 # "PX4 multicopter"); 2 keeps the PX4 tests within their wall budget
 FLIGHT_SPEED_FACTOR = 2.0
+# A PX4 quad flown beside another autopilot's flies at 1, where its takeoff table was
+# measured: at 2 and 4 this SIH build ends the takeoff 7-8 s sooner (docs/calibration.md
+# "PX4 multicopter"), a shift common to PX4 quads only
+MIXED_PX4_SPEED_FACTOR = 1.0
 TARGET_SPREAD_S = 1.0  # the PX4-flown arrival spread the quads must meet
 MAX_UPLOAD_S = 5.0
 
@@ -149,7 +153,7 @@ def test_a_fleet_of_arducopter_and_px4_quads_arrives_together(sitl_scenario, tmp
             wp = out / f"{uav}.waypoints"
             start = start_for_mission if vehicle == "arducopter" else px4_for_mission
             speed = {"speedup": SPEED_FACTOR} if vehicle == "arducopter" else {
-                "speed_factor": SPEED_FACTOR}
+                "speed_factor": MIXED_PX4_SPEED_FACTOR}
             sitls[uav] = stack.enter_context(start("copter", wp, **speed))
         wait_started(s for s in sitls.values() if isinstance(s, Px4Sitl))
         flights = fly_px4_fleet(out, sitls)
