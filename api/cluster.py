@@ -56,6 +56,7 @@ log = logging.getLogger(__name__)
 
 CONNECT_TIMEOUT_S = 5.0  # one attempt to reach the scheduler
 RECONNECT_INTERVAL_S = 2.0  # between attempts while it is unreachable
+RESULT_THREADS = 4  # results fetched and recorded at once
 
 
 # On a worker process: the (job id, submission) pairs the service asked to stop. Written
@@ -224,6 +225,7 @@ class DaskExecutor(Executor):
         # Stop requests go out from their own thread: one to a worker that just died
         # may wait for a connect timeout, which must not hold up the reports.
         self._stopper = ThreadPoolExecutor(1, thread_name_prefix="dask-stop")
+        self._results = ThreadPoolExecutor(RESULT_THREADS, thread_name_prefix="dask-results")
         self._conn: _Connection | None = None
         self._unavailable_since = time.monotonic()
         self._last_error = "not connected yet"
@@ -331,6 +333,7 @@ class DaskExecutor(Executor):
         self._closed.set()
         self._inbox.put(("close", None))
         self._stopper.shutdown(wait=False, cancel_futures=True)
+        self._results.shutdown(wait=False, cancel_futures=True)
         with self._lock:
             conn, self._conn = self._conn, None
             tracked = list(self._tracked.values())
@@ -419,10 +422,26 @@ class DaskExecutor(Executor):
             tracked.future.set_running_or_notify_cancel()
 
     def _handle_done(self, key: tuple[str, str]) -> None:
+        """In order with the messages (a start before it has been applied); the
+        result is fetched and recorded by the result threads, so one slow fetch (a
+        round trip through a busy scheduler to the worker) or one store write holds up
+        neither the other results nor the progress reports."""
         with self._lock:
             tracked = self._tracked.pop(key, None)
         if tracked is None:
             return
+        try:
+            self._results.submit(self._finish, key, tracked)
+        except RuntimeError:  # shut down meanwhile
+            pass
+
+    def _finish(self, key: tuple[str, str], tracked: _Tracked) -> None:
+        try:
+            self._finish_unguarded(key, tracked)
+        except Exception:
+            log.exception("recording the Dask result of job %s failed", key[0])
+
+    def _finish_unguarded(self, key: tuple[str, str], tracked: _Tracked) -> None:
         task, future = tracked.task, tracked.future
         if future.cancelled():
             return
