@@ -315,7 +315,8 @@ PX4_MULTIROTOR = VehicleProfile(
 # full throttle and FW_TKO_PITCH_MIN (10 deg) at ~12.5 m/s whatever the commanded speed:
 # 30 / 60 m took ~13 / ~25 s over ~165 / ~316 m. DO_CHANGE_SPEED's airspeed within
 # FW_AIRSPD_MIN..MAX (10..20 m/s). The cruise is not calibrated: on this SIH build the
-# plane stalls when the takeoff hands over to the mission (docs/calibration.md).
+# plane stalls when a runway takeoff hands over to the mission; launched (RWTO_TKOFF 0,
+# no launch detection) it flies, at 0.89-0.99 of the command (docs/calibration.md).
 PX4_FIXED_WING = VehicleProfile(
     vehicle_type="fixed_wing",
     speed_type="airspeed",
@@ -328,6 +329,10 @@ PX4_FIXED_WING = VehicleProfile(
     climb_rate_mps=0.0,
     acceleration_mps2=None,
     speed_limits_mps=(10.0, 20.0),  # FW_AIRSPD_MIN / FW_AIRSPD_MAX
+    # the SIH airplane (0.3 kg, SIH_T_MAX 6 N) tops out near 13.7 m/s at full throttle in
+    # level flight and held a 12.9 m/s command at 85-95 % (docs/calibration.md "PX4
+    # fixed wing"): no window is planned above 12.5
+    top_speed_mps=12.5,
     acceptance_radius_m=10.0,  # NAV_ACC_RAD
     acceptance_time_s=None,
     loiter_radius_m=80.0,  # NAV_LOITER_RAD

@@ -139,13 +139,14 @@ def schedule_missions(draft: MissionDraft) -> FleetSchedule:
 
 
 def flyable_speed_range(uav: UAV, p: VehicleProfile) -> tuple[float, float]:
-    """The UAV's speed range, capped at the top speed (`top_speed_mps`) of a
-    ground-speed-controlled profile (the SITL quad flies no faster than 10.2 m/s whatever
-    it is told: a faster window would promise arrivals it cannot make). A range wholly
-    above it is refused."""
+    """The UAV's speed range, capped at the profile's top speed (`top_speed_mps`: the
+    SITL quad flies no faster than 10.2 m/s whatever it is told, the PX4 SIH plane ~13.7
+    m/s at full throttle: a faster window would promise arrivals it cannot make; for a
+    plane the range is a mean ground speed, its true airspeed in calm air). A range
+    wholly above it is refused."""
     vmin, vmax = uav.speed_mps
     top = p.top_speed_mps
-    if p.speed_type != "ground_speed" or top is None or vmax <= top:
+    if top is None or vmax <= top:
         return vmin, vmax
     if vmin > top:
         raise MissionBuildError(

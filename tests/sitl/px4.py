@@ -66,7 +66,12 @@ PX4_SUB_MODE_AUTO_MISSION = 4
 BASE_PARAMS: dict[str, float] = {"SDLOG_BACKEND": 0}
 # px4-start.sh's default for planes: a fixed-wing mission without a landing is refused at
 # start unless MIS_TKO_LAND_REQ is 0 (the mission builder and the upload check it).
-PLANE_PARAMS: dict[str, float] = {"MIS_TKO_LAND_REQ": 0}
+# The SIH airplane takes off "launched" (RWTO_TKOFF 0, no launch detection: full throttle
+# from the arming): with the airframe's runway takeoff it stalls when the takeoff hands
+# over to the mission on this SIH build; launched, it flies the mission
+# (docs/calibration.md "PX4 fixed wing").
+PLANE_PARAMS: dict[str, float] = {"MIS_TKO_LAND_REQ": 0, "RWTO_TKOFF": 0,
+                                  "FW_LAUN_DETCN_ON": 0}
 
 
 def binary_missing() -> str | None:
