@@ -122,9 +122,21 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         return _fail(f"cannot write {args.out}: {exc}", EXIT_WRITE_FAILED)
     print(format_summary(output.result, output.missions))
-    print(f"wrote {len(paths)} files to {args.out}: {', '.join(p.name for p in paths)}")
+    print(f"wrote {len(paths)} files to {args.out}: {_file_list([p.name for p in paths])}")
     if not output.result.verification.feasible:
         reasons = len(output.result.verification.reasons)
         return _fail(f"the plan is infeasible ({reasons} reason(s) above); files written "
                      "for inspection, not for flight", EXIT_INFEASIBLE)
     return 0
+
+
+# Past this many files the listing names the first ones and counts the rest (a 50-UAV
+# fleet writes 101 files: a line of 1,700 characters says nothing more).
+LISTED_FILES = 12
+
+
+def _file_list(names: list[str]) -> str:
+    """The written files' names, the first LISTED_FILES and a count of the rest."""
+    if len(names) <= LISTED_FILES:
+        return ", ".join(names)
+    return ", ".join(names[:LISTED_FILES]) + f" and {len(names) - LISTED_FILES} more"

@@ -65,6 +65,18 @@ def test_plan_prints_a_summary(tmp_path, capsys):
         assert uav_id in text
     assert "T*" in text and "min separation" in text and "feasible" in text
     assert not (tmp_path / "o" / "plan.png").exists()
+    assert (f"wrote 7 files to {tmp_path / 'o'}: plan.json, uav1.waypoints, uav1.plan, "
+            "uav2.waypoints") in text
+
+
+def test_a_long_file_list_is_cut_to_a_count():
+    from api.commands.plan import LISTED_FILES, _file_list
+
+    names = ["plan.json"] + [f"u{i:03d}.waypoints" for i in range(50)]
+    line = _file_list(names)
+    assert line.startswith("plan.json, u000.waypoints, ")
+    assert line.endswith(f" and {len(names) - LISTED_FILES} more")
+    assert _file_list(names[:3]) == "plan.json, u000.waypoints, u001.waypoints"
 
 
 def test_same_seed_gives_the_same_files(tmp_path):
