@@ -232,10 +232,19 @@ def _schedule(routes: Mapping[str, Route], speed_ranges_mps: Mapping[str, tuple[
         hold[c] += hold_s  # only the sum of holds enters the arrival
         # a UAV that cannot make T* (its hold capped) flies its slowest and arrives early
         target = t_star if late + hold_s >= t_star else late + hold_s
-        speed = speed_for_arrival(
-            r.points_km, target, cruise_start_index=c, takeoff_alt_m=r.takeoff_alt_m,
-            profile=profile, origin_alt_amsl_m=alt0, acceptance_radius_m=radii[uid],
-            hold_s=hold, wind=wind)
+        try:
+            speed = speed_for_arrival(
+                r.points_km, target, cruise_start_index=c, takeoff_alt_m=r.takeoff_alt_m,
+                profile=profile, origin_alt_amsl_m=alt0, acceptance_radius_m=radii[uid],
+                hold_s=hold, wind=wind)
+        except ValueError:
+            if hold_s <= 0.0:
+                raise
+            # its hold (whole seconds, rounded up from its arrival at vmin) overshoots
+            # T* by a fraction no speed can take back (legs at their vertical speed
+            # limit take the same time at any speed): it flies vmin and arrives less
+            # than a hold step late
+            speed = speed_ranges_mps[uid][0] / ratios[uid]
         # within the scenario's range as a mean ground speed (solving for T* in floating
         # point may land an ulp outside it)
         vmin, vmax = speed_ranges_mps[uid]

@@ -66,11 +66,13 @@ MIN_LEG_TIME_SHARE = 0.1
 class FlightTimes:
     """times_s: (M,) at each vertex from the launch (t = 0); arrival_s: when the target
     (last vertex) is reached at its acceptance radius; ground_speed_mps: (M-1,) per
-    segment (0 on takeoff and hold segments, whose time is fixed)."""
+    segment (0 on takeoff and hold segments, whose time is fixed); at_vertical_limit:
+    some cruise leg is flown at the profile's vertical speed limit (term 2)."""
 
     times_s: np.ndarray
     arrival_s: float
     ground_speed_mps: np.ndarray
+    at_vertical_limit: bool = False
 
 
 def _corners(pts: np.ndarray, ratio: np.ndarray, cruise_start_index: int,
@@ -329,7 +331,10 @@ def flight_times(
     dt, g = r.dt(speed_mps)
     times = np.concatenate([[0.0], np.cumsum(dt)])
     arrival = float(times[-1] - r.radius_m / g[r.last])
-    return FlightTimes(times_s=times, arrival_s=arrival, ground_speed_mps=g)
+    c = r.c
+    limited = bool(np.any(r.vertical_s[c:] > r.horizontal[c:] / (speed_mps * r.ratio[c:])))
+    return FlightTimes(times_s=times, arrival_s=arrival, ground_speed_mps=g,
+                       at_vertical_limit=limited)
 
 
 def _min_windy_speed(r: _Route) -> float:
@@ -361,8 +366,11 @@ def _solve_closed_form(form: tuple[float, float, float], arrival_s: float) -> fl
 def _solve_horizontal(r: _Route, arrival_s: float) -> float:
     """`_solve_closed_form` for a horizontal-speed profile: which legs fly at their
     vertical limit depends on v (those with vertical_s > horizontal / v), so the form is
-    solved for a guess of that set, the set re-made at the speed found, until it holds
-    (each pass only adds legs: the speed can only rise as fixed-time legs are taken out)."""
+    solved for a guess of that set and the set re-made at the speed found, until it holds
+    (each pass can only add legs: fixing a leg at its longer vertical time leaves the
+    others less, so v rises). When the answer sits at a leg's kink (h / v = vertical_s)
+    the guesses can cycle: arrival(v) is continuous and falls with v there, so it is
+    then found by bisection."""
     c = r.c
     vertical = np.zeros(r.length_m.size, dtype=bool)
     for _ in range(r.length_m.size + 1):
@@ -371,13 +379,38 @@ def _solve_horizontal(r: _Route, arrival_s: float) -> float:
         if v < r.profile.corner_free_speed_mps and np.any(r.corner_rad > 0.0):
             corners = False
             v = _solve_closed_form(r.closed_form(corners, vertical), arrival_s)
+        if not v > 0.0:  # every leg fixed at its vertical time: no v left to solve for
+            break
         tas = v * r.ratio
         now = np.zeros_like(vertical)
         now[c:] = r.vertical_s[c:] > r.horizontal[c:] / tas[c:]
         if np.array_equal(now, vertical):
             return v
         vertical = now
-    raise ValueError(f"no consistent speed reaches the target by {arrival_s:.1f} s")
+    return _bisect_arrival(r, arrival_s)
+
+
+def _bisect_arrival(r: _Route, arrival_s: float) -> float:
+    """The command v with r.arrival(v) == arrival_s on the branch where arrival falls
+    with v (bisection to _SOLVE_REL_TOL); ValueError when no speed is fast enough."""
+    hi = 1.0
+    while r.arrival(hi) > arrival_s:
+        hi *= 2.0
+        if hi > 1e4:
+            raise ValueError(f"no speed reaches the target by {arrival_s:.1f} s (the "
+                             "vertical speed limits alone take longer)")
+    lo = hi
+    while r.arrival(lo) <= arrival_s:
+        lo *= 0.5
+        if lo < 1e-9:
+            return lo
+    while hi - lo > _SOLVE_REL_TOL * hi:
+        mid = 0.5 * (lo + hi)
+        if r.arrival(mid) > arrival_s:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 def _solve_capped(r: _Route, arrival_s: float) -> float:

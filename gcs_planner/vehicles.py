@@ -93,6 +93,9 @@ class VehicleProfile:
         window beyond it.
     residual_s: arrival-time uncertainty left after this model (measured spread of a
         modelled SITL flight for fixed wing; an estimate for multirotor).
+    vertical_limit_residual_s: for a horizontal-speed profile, the uncertainty of a
+        mission with a leg at its vertical speed limit (the vertical accelerations are
+        not modelled); None: residual_s always.
     bank_limit_deg: the bank of its tightest turn (ArduPlane ROLL_LIMIT_DEG), giving
         the minimum turn radius v^2 / (g tan(bank)) (gcs_planner.turns); None: it
         may stop and turn (multirotor). A scenario's limits.max_bank_deg overrides it.
@@ -122,6 +125,7 @@ class VehicleProfile:
     corner_free_speed_mps: float = 0.0
     corner_free_rad: float = 0.0
     horizontal_speed: bool = False
+    vertical_limit_residual_s: float | None = None
     descent_rate_mps: float | None = None
     corner_cap_accel_mps2: float = 0.0
     corner_cap_s_per_mps: float = 0.0
@@ -236,9 +240,10 @@ MULTIROTOR = VehicleProfile(
     loiter_radius_m=0.0,
     tas_exponent=0.0,
     airspeed_scale=1.0,
-    # the largest |measured - model| of the calibration flights: 1.48 s on legs too steep
-    # for the vertical speed limits, 0.31 s on the others
-    residual_s=1.5,
+    # the largest |measured - model| of the calibration flights: 0.31 s, but 1.48 s for
+    # the one with legs too steep for the vertical speed limits
+    residual_s=0.35,
+    vertical_limit_residual_s=1.5,
     takeoff_delay_s=5.65,
     start_stop_s=3.29,
     corner_s_per_rad_mps=0.3374,

@@ -194,12 +194,17 @@ def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSe
             _check_air_speed(d.uav.id, d.route, s.speed_mps, wind, p)
 
     missions = []
+    residuals = []
     for d in draft.uavs:
         uid = d.uav.id
         s, p = schedule.uav(uid), d.profile
         final = finalise_items(d.items, s.speed_mps, s.hold_s, s.hold_radius_m,
                                s.acceptance_radius_m, _end_loiter_radius(scenario, d, s, wind))
         track, times = track_from_items(scenario, uid, final, p, _xy_cache=draft.xy_cache)
+        # a leg at the vertical speed limit: the larger residual of those flights
+        residuals.append(p.vertical_limit_residual_s
+                         if times.at_vertical_limit and p.vertical_limit_residual_s is not None
+                         else p.residual_s)
         missions.append(UAVMission(
             uav_id=uid, items=final, speed_mps=s.speed_mps,
             ground_speed_mps=s.ground_speed_mps,
@@ -209,9 +214,9 @@ def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSe
             home_alt_amsl_m=final[0].z, autopilot=p.autopilot))
 
     arrivals = [m.arrival_s for m in missions]
-    residual = max(d.profile.residual_s + (schedule.uav(m.uav_id).hold_radius_m
-                                           / m.ground_speed_mps if m.loiter_s > 0 else 0.0)
-                   for d, m in zip(draft.uavs, missions, strict=True))
+    residual = max(r + (schedule.uav(m.uav_id).hold_radius_m / m.ground_speed_mps
+                        if m.loiter_s > 0 else 0.0)
+                   for r, m in zip(residuals, missions, strict=True))
     return MissionSet(
         missions=missions, arrival_time_s=schedule.t_star,
         arrival_spread_s=max(arrivals) - min(arrivals), residual_uncertainty_s=residual,

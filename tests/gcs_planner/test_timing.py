@@ -274,3 +274,32 @@ def test_px4_corner_caps_inverse_with_caps_of_several_sizes():
     for v in (1.5, 3.0, 5.5, 8.0, 11.0):
         t = flight_times(pts, speed_mps=v, **kw).arrival_s
         assert speed_for_arrival(pts, t, **kw) == pytest.approx(v, rel=1e-9)
+
+
+def test_a_mission_at_the_vertical_limit_reports_the_larger_residual():
+    from mission_export.missions import build_missions
+    from tests.mission_export.test_missions import multirotor_scenario
+
+    p = MULTIROTOR
+    kw = dict(cruise_start_index=1, takeoff_alt_m=30.0, profile=p, origin_alt_amsl_m=0.0,
+              acceptance_radius_m=0.0)
+    level = np.array([[0, 0, 0], [0, 0, 30], [0.4, 0, 30.0], [0.8, 0, 30.0], [1.2, 0, 30.0]])
+    steep = level.copy()
+    steep[3, 2] = 180.0
+    assert not flight_times(level, speed_mps=9.0, **kw).at_vertical_limit
+    assert flight_times(steep, speed_mps=9.0, **kw).at_vertical_limit
+    assert not flight_times(steep, speed_mps=1.0, **kw).at_vertical_limit  # slow enough
+    # through the export: the copters' hand-made paths stay under the limits
+    sc = multirotor_scenario()
+    gentle = build_missions(sc, {u.id: [list(u.start), [(u.start[0] + u.target[0]) / 2,
+                                                        (u.start[1] + u.target[1]) / 2, 30.0],
+                                        list(u.target)] for u in sc.fleet})
+    assert gentle.residual_uncertainty_s < p.vertical_limit_residual_s
+    climbing = build_missions(sc, {u.id: [list(u.start), [(u.start[0] + u.target[0]) / 2,
+                                                          (u.start[1] + u.target[1]) / 2,
+                                                          300.0], list(u.target)]
+                                   for u in sc.fleet})
+    assert climbing.residual_uncertainty_s >= p.vertical_limit_residual_s
+    # c's short legs are at their vertical limits whatever its speed: its whole-second
+    # hold cannot be trimmed by the speed, it arrives less than a second late
+    assert 0.0 < climbing.arrival_spread_s < 1.0
