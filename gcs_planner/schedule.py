@@ -267,7 +267,14 @@ def _hold_radius(route: Route, hold_s: float, speed_mps: float, profile: Vehicle
         return 0.0
     at = route.points_km[route.checked_from_index] if route.hold_point_km is None \
         else route.hold_point_km
-    tas = speed_mps * float(profile.tas_ratio_at(alt0 + float(at[2])))
+    return circle_radius_m(profile, speed_mps, alt0 + float(at[2]), wind)
+
+
+def circle_radius_m(profile: VehicleProfile, speed_mps: float, alt_amsl_m: float,
+                    wind: Wind | None) -> float:
+    """The radius of a circle (a hold, the final loiter) flown at the command speed_mps
+    at alt_amsl_m: `turns.hold_radius_m` at its true airspeed there and the wind."""
+    tas = speed_mps * float(profile.tas_ratio_at(alt_amsl_m))
     return hold_radius_m(tas, profile.bank_limit_deg, profile.loiter_radius_m,
                          0.0 if wind is None else wind.speed_mps)
 

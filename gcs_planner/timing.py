@@ -404,6 +404,12 @@ def _bisect_arrival(r: _Route, arrival_s: float) -> float:
         lo *= 0.5
         if lo < 1e-9:
             return lo
+    return _bisect(r, arrival_s, lo, hi)
+
+
+def _bisect(r: _Route, arrival_s: float, lo: float, hi: float) -> float:
+    """The command in [lo, hi] (arrival(lo) > arrival_s >= arrival(hi), arrival falling
+    with v between) where arrival(v) == arrival_s, to _SOLVE_REL_TOL."""
     while hi - lo > _SOLVE_REL_TOL * hi:
         mid = 0.5 * (lo + hi)
         if r.arrival(mid) > arrival_s:
@@ -477,13 +483,7 @@ def speed_for_arrival(
     if r.arrival(lo) < arrival_s:
         raise ValueError(f"arrival at {arrival_s:.1f} s needs a command below "
                          f"{lo:.2f} m/s, at which the wind stops the vehicle on a segment")
-    while hi - lo > _SOLVE_REL_TOL * hi:
-        mid = 0.5 * (lo + hi)
-        if r.arrival(mid) > arrival_s:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+    return _bisect(r, arrival_s, lo, hi)
 
 
 def arrival_window(

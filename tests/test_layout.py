@@ -11,14 +11,13 @@ FORBIDDEN = {
     "mission_export": {"api"},
 }
 # gcs_planner modules mission_export may use: data types, the terrain model, and the
-# MAVLink-free vehicle profiles, turn geometry (a hold's circle), timing model and
-# schedule (one schedule for planner and export), and the validity checks the export's
-# MissionSet wrappers call.
+# MAVLink-free vehicle profiles, timing model and schedule (one schedule for planner and
+# export), and the validity checks the export's MissionSet wrappers call.
 MISSION_EXPORT_MAY_USE = {"gcs_planner", "gcs_planner.scenario", "gcs_planner.result",
                           "gcs_planner.terrain", "gcs_planner.vehicles", "gcs_planner.timing",
                           "gcs_planner.schedule", "gcs_planner.units",
                           "gcs_planner.validity.takeoff_climb", "gcs_planner.airspace",
-                          "gcs_planner.wind", "gcs_planner.turns"}
+                          "gcs_planner.wind"}
 # Third-party packages the core may import (docs/architecture.md: numpy, pydantic) ...
 CORE_THIRD_PARTY = {"numpy", "pydantic"}
 # ... and, in gcs_planner/geo only (the local frame on WGS84 and DEM files), pyproj

@@ -36,11 +36,8 @@ def holds_of(track: FlightTrack) -> list[tuple[np.ndarray, float, float]]:
     repeated vertex the UAV spends time on."""
     pts = np.asarray(track.points_km, dtype=np.float64)
     t = np.asarray(track.times_s, dtype=np.float64)
-    out = []
-    for k in range(len(pts) - 1):
-        if np.array_equal(pts[k], pts[k + 1]) and t[k + 1] > t[k]:
-            out.append((pts[k], float(t[k]), float(t[k + 1])))
-    return out
+    held = np.flatnonzero(np.all(pts[1:] == pts[:-1], axis=1) & (t[1:] > t[:-1]))
+    return [(pts[k], float(t[k]), float(t[k + 1])) for k in held]
 
 
 def circle_km(centre: np.ndarray, radius_m: float, points: int = CIRCLE_POINTS) -> np.ndarray:

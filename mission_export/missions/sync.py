@@ -11,8 +11,7 @@ import numpy as np
 
 from gcs_planner.result import PlanResult, Point3
 from gcs_planner.scenario import UAV, Scenario
-from gcs_planner.schedule import FleetSchedule, UAVSchedule, schedule_fleet
-from gcs_planner.turns import hold_radius_m
+from gcs_planner.schedule import FleetSchedule, UAVSchedule, circle_radius_m, schedule_fleet
 from gcs_planner.vehicles import VehicleProfile, uav_profile
 from gcs_planner.wind import Wind, air_speed_for_ground, wind_components, wind_of
 from mission_export.items import (
@@ -158,11 +157,9 @@ def flyable_speed_range(uav: UAV, p: VehicleProfile) -> tuple[float, float]:
 def _end_loiter_radius(scenario: Scenario, d: DraftUAV, s: UAVSchedule,
                        wind: Wind | None) -> float:
     """The radius of the circle flown at the target after arrival (end action
-    "loiter"): as a hold's (`turns.hold_radius_m`), at the speed the UAV arrives with."""
-    target = d.route.points_km[-1]
-    tas = s.speed_mps * float(d.profile.tas_ratio_at(scenario.origin.alt_amsl_m + target[2]))
-    return hold_radius_m(tas, d.profile.bank_limit_deg, d.profile.loiter_radius_m,
-                         0.0 if wind is None else wind.speed_mps)
+    "loiter"): as a hold's, at the speed the UAV arrives with."""
+    return circle_radius_m(d.profile, s.speed_mps,
+                           scenario.origin.alt_amsl_m + float(d.route.points_km[-1][2]), wind)
 
 
 def finalise_missions(draft: MissionDraft, schedule: FleetSchedule) -> MissionSet:
